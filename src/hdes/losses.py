@@ -1,0 +1,51 @@
+"""Training losses: smooth L1 on valid depth plus cross-entropy on segmentation (paper, fixed)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from .resample import resize_depth, resize_labels
+
+IGNORE_INDEX = 255
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    depth_weight: float = 1.0
+    seg_weight: float = 1.0
+    ignore_index: int = IGNORE_INDEX
+
+
+def depth_loss(pred_m: torch.Tensor, target_m: torch.Tensor) -> torch.Tensor:
+    """Smooth L1 (beta 1) over pixels with target > 0; targets are resized to the prediction.
+
+    pred_m (B, 1, h, w), target_m (B, 1, H, W) metres. Zero (with a gradient) if no pixel is valid.
+    """
+    target_m = resize_depth(target_m, tuple(pred_m.shape[-2:]))
+    valid = target_m > 0
+    if not valid.any():
+        return pred_m.sum() * 0.0
+    return F.smooth_l1_loss(pred_m[valid], target_m[valid])
+
+
+def seg_loss(logits: torch.Tensor, labels: torch.Tensor, ignore_index: int = IGNORE_INDEX) -> torch.Tensor:
+    """Cross-entropy of logits (B, C, h, w) against labels (B, H, W) resized (nearest) to (h, w)."""
+    labels = resize_labels(labels, tuple(logits.shape[-2:]))
+    if not (labels != ignore_index).any():
+        return logits.sum() * 0.0
+    return F.cross_entropy(logits, labels.long(), ignore_index=ignore_index)
+
+
+def total_loss(
+    outputs: dict[str, torch.Tensor],
+    depth_m: torch.Tensor,
+    labels: torch.Tensor,
+    config: LossConfig = LossConfig(),
+) -> dict[str, torch.Tensor]:
+    """{"loss", "depth", "seg"} for a model's outputs against depth (B, 1, H, W) m and labels (B, H, W)."""
+    depth = depth_loss(outputs["depth"], depth_m)
+    seg = seg_loss(outputs["seg"], labels, config.ignore_index)
+    return {"loss": config.depth_weight * depth + config.seg_weight * seg, "depth": depth, "seg": seg}

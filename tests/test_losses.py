@@ -1,0 +1,47 @@
+import torch
+
+from hdes.losses import LossConfig, depth_loss, seg_loss, total_loss
+from hdes.resample import resize_depth, resize_labels
+
+
+def test_depth_resize_never_mixes_invalid_pixels():
+    depth = torch.tensor([[[[2.0, 0.0], [0.0, 0.0]]]])  # one valid pixel in the 2x2 cell
+    assert resize_depth(depth, (1, 1)).item() == 2.0  # not 0.5
+    assert resize_depth(torch.zeros(1, 1, 2, 2), (1, 1)).item() == 0.0  # stays invalid
+    assert resize_depth(depth, (4, 4)).shape == (1, 1, 4, 4)
+    assert set(resize_depth(depth, (4, 4)).unique().tolist()) == {0.0, 2.0}
+
+
+def test_depth_loss_ignores_invalid_pixels():
+    target = torch.zeros(1, 1, 4, 4)
+    target[..., :2, :] = 3.0
+    pred = torch.full((1, 1, 4, 4), 3.0)
+    pred[..., 2:, :] = 100.0  # wrong only where the target is invalid
+    assert depth_loss(pred, target).item() == 0.0
+    assert depth_loss(torch.full((1, 1, 4, 4), 1.0), target).item() == torch.tensor(1.5).item()  # |2|-0.5
+
+
+def test_depth_loss_all_invalid_is_zero_with_gradient():
+    pred = torch.ones(1, 1, 4, 4, requires_grad=True)
+    loss = depth_loss(pred, torch.zeros(1, 1, 8, 8))
+    loss.backward()
+    assert loss.item() == 0.0 and pred.grad is not None
+
+
+def test_seg_loss_ignore_index_and_resizing():
+    logits = torch.zeros(1, 2, 2, 2)
+    logits[:, 1] = 10.0
+    labels = torch.full((1, 4, 4), 255)
+    labels[0, 0, 0] = 1
+    assert seg_loss(logits, labels).item() < 1e-3  # only the one person pixel counts
+    assert resize_labels(labels, (2, 2)).dtype == labels.dtype
+
+
+def test_total_loss_weights():
+    outputs = {"depth": torch.full((1, 1, 4, 4), 1.0), "seg": torch.zeros(1, 2, 4, 4)}
+    depth = torch.full((1, 1, 4, 4), 3.0)
+    labels = torch.zeros(1, 4, 4, dtype=torch.long)
+    both = total_loss(outputs, depth, labels)
+    depth_only = total_loss(outputs, depth, labels, LossConfig(seg_weight=0.0))
+    assert torch.isclose(both["loss"], both["depth"] + both["seg"])
+    assert torch.isclose(depth_only["loss"], both["depth"])

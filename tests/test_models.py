@@ -1,0 +1,156 @@
+import pytest
+import torch
+
+from hdes import models
+from hdes.losses import total_loss
+from hdes.models.aspp import ASPP
+from hdes.models.complexity import count_macs, count_parameters
+
+SIZES = [(224, 224), (240, 320), (424, 512), (480, 640)]
+PAPER_MODELS = {"hdesnet", "fastdepth", "espnet", "lednet", "liteseg", "dfanet"}
+
+
+@pytest.fixture(scope="module")
+def built():
+    torch.manual_seed(0)
+    return {name: models.build(name).eval() for name in models.names()}
+
+
+def test_registry_lists_the_paper_models():
+    assert PAPER_MODELS <= set(models.names())
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_MODELS))
+@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_output_contract(built, name, size):
+    model = built[name]
+    with torch.no_grad():
+        out = model(torch.rand(1, 3, *size))
+    h, w = model.output_size(*size)
+    expected_stride = 2 if name == "hdesnet" else 1
+    assert (h, w) == (size[0] // expected_stride, size[1] // expected_stride)
+    assert out["depth"].shape == (1, 1, h, w)
+    assert out["seg"].shape == (1, 2, h, w)
+    assert torch.isfinite(out["depth"]).all() and torch.isfinite(out["seg"]).all()
+    assert (out["depth"] >= 0).all()
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_MODELS))
+def test_num_classes_option(name):
+    model = models.build(name, num_classes=5).eval()
+    with torch.no_grad():
+        out = model(torch.rand(1, 3, 64, 64))
+    assert out["seg"].shape[1] == 5
+
+
+def test_bad_inputs_raise_clear_errors(built):
+    model = built["hdesnet"]
+    with pytest.raises(ValueError, match=r"\(B, 3, H, W\)"):
+        model(torch.rand(1, 4, 64, 64))
+    with pytest.raises(ValueError, match="at least 32x32"):
+        model(torch.rand(1, 3, 16, 64))
+    with pytest.raises(TypeError, match="divide uint8 by 255"):
+        model(torch.zeros(1, 3, 64, 64, dtype=torch.uint8))
+
+
+def test_unknown_model_and_option():
+    with pytest.raises(ValueError, match="choose one of"):
+        models.build("nope")
+    with pytest.raises(TypeError, match="has no option colour"):
+        models.build("hdesnet", colour=1)
+    with pytest.raises(ValueError, match="unknown ASPP preset"):
+        models.build("hdesnet", aspp="fancy")
+    with pytest.raises(ValueError, match="unknown backbone"):
+        models.build("hdesnet", backbone="alexnet")
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_MODELS))
+def test_one_step_lowers_the_loss(name):
+    torch.manual_seed(0)
+    model = models.build(name).train()
+    image = torch.rand(2, 3, 64, 64)
+    depth = torch.rand(2, 1, 64, 64) * 4 + 0.5
+    depth[:, :, :8] = 0  # invalid rows
+    labels = (torch.rand(2, 64, 64) > 0.7).long()
+    optimizer = torch.optim.SGD(model.parameters(), lr=1e-2, momentum=0.9)
+
+    def loss_value() -> torch.Tensor:
+        torch.manual_seed(1)  # same dropout masks for both evaluations
+        return total_loss(model(image), depth, labels)["loss"]
+
+    before = loss_value()
+    optimizer.zero_grad()
+    before.backward()
+    optimizer.step()
+    with torch.no_grad():
+        after = loss_value()
+    assert after < before
+
+
+def _aspp(model) -> ASPP:
+    return model.context
+
+
+def test_aspp_presets_build_what_they_say():
+    original = _aspp(models.build("hdesnet", aspp="original"))
+    optimized = _aspp(models.build("hdesnet", aspp="optimized"))
+    released = _aspp(models.build("hdesnet", aspp="released"))
+    rates = lambda aspp: [  # noqa: E731
+        (branch[0][0].dilation[0] if isinstance(branch, models.hdesnet.DepthwiseSeparable) else 1)
+        for branch in aspp.branches if not isinstance(branch, models.aspp.ImagePooling)
+    ]
+    assert len(original.branches) == 5 and rates(original) == [1, 3, 6, 9]
+    assert isinstance(original.branches[-1], models.aspp.ImagePooling)
+    assert len(optimized.branches) == 4 and rates(optimized) == [1, 5, 9, 5]
+    assert not any(isinstance(b, models.aspp.ImagePooling) for b in optimized.branches)
+    assert rates(released) == [1, 5, 9]
+    # released concatenates the 1024-ch backbone output before projecting to 96
+    assert released.project[0].in_channels == 1024 + 3 * 96
+    assert optimized.project[0].in_channels == 4 * 96
+
+
+def test_optimized_aspp_is_cheaper_than_original():
+    for height, width in [(224, 224), (240, 320)]:
+        original = count_macs(models.build("hdesnet", aspp="original"), height, width)
+        optimized = count_macs(models.build("hdesnet", aspp="optimized"), height, width)
+        assert optimized < original
+    assert count_parameters(models.build("hdesnet")) < count_parameters(models.build("hdesnet", aspp="original"))
+
+
+def test_without_aspp_and_fusion():
+    no_aspp = models.build("hdesnet", aspp=None)
+    assert not any(isinstance(m, ASPP) for m in no_aspp.modules())
+    # fusion adds no parameters but changes the depth output (train mode: BN on batch statistics)
+    torch.manual_seed(0)
+    fused = models.build("hdesnet").train()
+    unfused = models.build("hdesnet", fuse=False).train()
+    unfused.load_state_dict(fused.state_dict())
+    image = torch.rand(2, 3, 64, 64)
+    with torch.no_grad():
+        assert not torch.allclose(fused(image)["depth"], unfused(image)["depth"])
+        assert torch.allclose(fused(image)["seg"], unfused(image)["seg"])
+
+
+@pytest.mark.parametrize("backbone", models.BACKBONES)
+@pytest.mark.parametrize("output_stride", [16, 32])
+def test_backbones_and_output_stride(backbone, output_stride):
+    model = models.build("hdesnet", backbone=backbone, output_stride=output_stride).eval()
+    assert model.backbone.output_stride == output_stride
+    with torch.no_grad():
+        low, high = model.backbone(torch.rand(1, 3, 64, 96))
+        out = model(torch.rand(1, 3, 64, 96))
+    assert low.shape[-2:] == (16, 24)
+    assert high.shape[-2:] == (64 // output_stride, 96 // output_stride)
+    assert out["depth"].shape == (1, 1, 32, 48)
+
+
+def test_width_multiplier_shrinks_mobilenet():
+    assert count_parameters(models.build("hdesnet", width_mult=0.5)) < count_parameters(models.build("hdesnet"))
+
+
+def test_published_parameter_counts():
+    """Within the tolerance explained in the README's parameter table."""
+    millions = {name: count_parameters(models.build(name)) / 1e6 for name in PAPER_MODELS}
+    assert abs(millions["espnet"] - 0.36) < 0.02
+    assert millions["lednet"] < 1.0
+    assert abs(millions["fastdepth"] - 3.93) < 0.1
