@@ -1,12 +1,13 @@
 """HDES-Net and the paper's baselines behind one registry.
 
     >>> from hdes import models
+    >>> models.names()
+    ['hdesnet', 'lednet', 'liteseg', 'espnet', 'fastdepth', 'dfanet']
     >>> model = models.build("hdesnet", aspp="original")
-    >>> sorted(models.names())[:2]
-    ['dfanet', 'espnet']
 """
 
-from . import baselines, hdesnet  # noqa: F401  (registers the models)
+from . import hdesnet  # noqa: I001  (registers hdesnet first, then the baselines)
+from . import baselines  # noqa: F401
 from .aspp import ASPP_PRESETS, ASPPConfig
 from .backbones import BACKBONES
 from .base import DepthSegNet
