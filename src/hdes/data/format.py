@@ -1,0 +1,212 @@
+"""The hdes RGB-D person dataset format (docs/DATASETS.md) and its atomic file I/O.
+
+    DIR/dataset.json          {"format": "hdes-rgbd/1", "name", "preset", "max_depth_m", ...}
+    DIR/rgb/<frame>.png       8-bit RGB
+    DIR/depth/<frame>.png     16-bit, millimetres, 0 = no measurement
+    DIR/mask/<frame>.png      8-bit: 0 background, k = person instance k, 255 = ignore
+    DIR/records/<frame>.json  one frame's record, written last (a frame is complete iff it exists)
+    DIR/index.jsonl           all records, one per line, sorted by frame id
+    DIR/splits/{train,test}.txt  frame ids
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+FORMAT = "hdes-rgbd/1"
+IGNORE_LABEL = 255
+DEPTH_SCALE_MM = 1000.0
+SPLITS = ("train", "test")
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole camera in pixels."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def scaled(self, sx: float, sy: float) -> Intrinsics:
+        """Intrinsics after resizing the image by (sx, sy) (pixel-centre convention)."""
+        return Intrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5)
+
+    def as_tuple(self) -> tuple[float, float, float, float]:
+        return self.fx, self.fy, self.cx, self.cy
+
+
+@dataclass(frozen=True)
+class PersonRecord:
+    """Ground truth of one visible person. distance_m: median depth of its pixels."""
+
+    id: int
+    distance_m: float
+    centroid_m: tuple[float, float, float]
+    pixels: int
+    bbox: tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive), pixels
+
+
+@dataclass(frozen=True)
+class FrameRecord:
+    frame: str
+    sequence: str
+    width: int
+    height: int
+    intrinsics: Intrinsics
+    people: tuple[PersonRecord, ...] | None = None  # None: per-person ground truth unknown
+    extra: dict = field(default_factory=dict)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+    @staticmethod
+    def from_dict(data: dict) -> FrameRecord:
+        people = data.get("people")
+        return FrameRecord(
+            frame=str(data["frame"]), sequence=str(data["sequence"]), width=int(data["width"]),
+            height=int(data["height"]), intrinsics=Intrinsics(**data["intrinsics"]),
+            people=None if people is None else tuple(
+                PersonRecord(p["id"], p["distance_m"], tuple(p["centroid_m"]), p["pixels"], tuple(p["bbox"]))
+                for p in people),
+            extra=data.get("extra", {}),
+        )
+
+
+class DatasetError(ValueError):
+    """A dataset file is missing or wrong; the message names the file and the fix."""
+
+
+# -- atomic writes -------------------------------------------------------------------------
+
+def _atomic(path: Path, write) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write text so that `path` is either absent, the old file, or the complete new file."""
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            f.write(text)
+
+    _atomic(Path(path), write)
+
+
+def write_png(path: Path, array: np.ndarray) -> None:
+    """Atomically write uint8 (H, W) / (H, W, 3) or uint16 (H, W) as PNG."""
+    _atomic(Path(path), lambda tmp: Image.fromarray(array).save(tmp, format="PNG"))
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+def read_png(path: Path) -> np.ndarray:
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing file")
+    try:
+        with Image.open(path) as image:
+            image.load()
+            return np.array(image)
+    except (OSError, SyntaxError) as error:
+        raise DatasetError(f"{path}: unreadable image ({error}); regenerate or re-import this frame") from None
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    """(H, W, 3) uint8."""
+    image = read_png(path)
+    if image.ndim == 2:
+        image = np.repeat(image[..., None], 3, axis=2)
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise DatasetError(f"{path}: expected an RGB image, got shape {image.shape}")
+    return np.ascontiguousarray(image[..., :3])
+
+
+def read_depth_m(path: Path) -> np.ndarray:
+    """(H, W) float32 metres from a 16-bit millimetre PNG; 0 = no measurement."""
+    depth = read_png(path)
+    if depth.dtype != np.uint16 and depth.dtype != np.int32:
+        raise DatasetError(f"{path}: depth must be a 16-bit PNG in millimetres, got {depth.dtype}")
+    if depth.ndim != 2:
+        raise DatasetError(f"{path}: depth must be single-channel, got shape {depth.shape}")
+    return depth.astype(np.float32) / DEPTH_SCALE_MM
+
+
+def depth_to_png(depth_m: np.ndarray) -> np.ndarray:
+    """Metres (0 = invalid) -> uint16 millimetres, rounded; NaN and negatives become 0."""
+    depth_m = np.nan_to_num(np.asarray(depth_m, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    return np.clip(np.rint(depth_m * DEPTH_SCALE_MM), 0, 65535).astype(np.uint16)
+
+
+def read_mask(path: Path) -> np.ndarray:
+    """(H, W) uint8 instance mask."""
+    mask = read_png(path)
+    if mask.ndim != 2 or mask.dtype != np.uint8:
+        raise DatasetError(f"{path}: mask must be a single-channel 8-bit PNG, got {mask.dtype} {mask.shape}")
+    return mask
+
+
+def frame_paths(root: Path, frame: str) -> dict[str, Path]:
+    root = Path(root)
+    return {"rgb": root / "rgb" / f"{frame}.png", "depth": root / "depth" / f"{frame}.png",
+            "mask": root / "mask" / f"{frame}.png", "record": root / "records" / f"{frame}.json"}
+
+
+def read_meta(root: Path) -> dict:
+    path = Path(root) / "dataset.json"
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing; is {root} an hdes dataset? Create one with `hdes data synth` "
+                           f"or `hdes data import`")
+    meta = json.loads(path.read_text())
+    if meta.get("format") != FORMAT:
+        raise DatasetError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
+    return meta
+
+
+def read_index(root: Path) -> list[FrameRecord]:
+    path = Path(root) / "index.jsonl"
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing; rebuild it with `hdes data index {root}`")
+    records = []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        if line.strip():
+            try:
+                records.append(FrameRecord.from_dict(json.loads(line)))
+            except (KeyError, TypeError, ValueError) as error:
+                raise DatasetError(f"{path}:{number}: bad record ({error})") from None
+    return records
+
+
+def read_split(root: Path, split: str) -> list[str]:
+    path = Path(root) / "splits" / f"{split}.txt"
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing split; choose one of {', '.join(SPLITS)} or rebuild the index")
+    return [line.strip() for line in path.read_text().splitlines() if line.strip()]
+
+
+def completed_records(root: Path) -> list[FrameRecord]:
+    """Records of the frames whose files are all written (records/ holds one JSON per frame)."""
+    directory = Path(root) / "records"
+    if not directory.is_dir():
+        return []
+    return [FrameRecord.from_dict(json.loads(p.read_text())) for p in sorted(directory.glob("*.json"))]
+
+
+def write_index(root: Path, records: list[FrameRecord]) -> None:
+    records = sorted(records, key=lambda r: r.frame)
+    write_text(Path(root) / "index.jsonl", "".join(r.to_json() + "\n" for r in records))

@@ -1,0 +1,278 @@
+"""Synthetic RGB-D sequences of posed people in indoor scenes, written in the hdes format.
+
+Frame i belongs to sequence i // sequence_length. Everything about a sequence (room,
+camera, people, their paths) comes from an RNG seeded by (seed, sequence); per-frame noise
+from (seed, sequence, frame). Any frame can therefore be rendered alone, by any worker or
+machine, bit-identically, and a rerun skips the frames whose record already exists.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ..format import FORMAT, FrameRecord, PersonRecord, depth_to_png, frame_paths, write_png, write_text
+from ..splits import finalize
+from .bodies import BodyModel, PersonLook
+from .presets import SynthPreset, get_preset
+from .render import Camera, PersonMesh, render
+from .scene import FABRIC_COLOURS, Material, add_chair, sample_room
+from .sensor import camera_response
+
+STATIONARY = ("stand", "sit", "bend", "arms_up", "wave")
+WALK_SPEED_M_S = (0.6, 1.4)
+STRIDE_M = 1.3  # distance of one gait cycle
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    preset: str = "cad60"
+    frames: int = 100
+    start: int = 0  # first frame index; disjoint [start, start + frames) ranges merge into one dataset
+    seed: int = 0
+    width: int | None = None
+    height: int | None = None
+    min_people: int | None = None
+    max_people: int | None = None
+    clean_depth: bool = False
+    sequence_length: int | None = None
+
+    def resolved_preset(self) -> SynthPreset:
+        preset = get_preset(self.preset).at_size(self.width, self.height)
+        if self.sequence_length:
+            preset = SynthPreset(**{**asdict(preset), "sensor": preset.sensor, "sequence_length": self.sequence_length})
+        return preset
+
+    def identity(self) -> dict:
+        """The options that decide frame content (frames, start and workers do not)."""
+        data = asdict(self)
+        data.pop("frames")
+        data.pop("start")
+        return data
+
+
+@dataclass(frozen=True)
+class PersonPlan:
+    look: PersonLook
+    activity: str
+    start_xy: tuple[float, float]
+    heading: float  # walking direction (rad, world), or facing direction when stationary
+    speed_m_s: float
+    phase0: float
+    colours: np.ndarray  # (V, 3) per-vertex RGB of this look
+
+
+@dataclass
+class SequencePlan:
+    room: object
+    camera: Camera
+    people: list[PersonPlan]
+    exposure: float
+    sway: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+
+def _facing_yaw(heading: float) -> float:
+    """Model yaw that makes anny's -y front point along `heading`."""
+    return heading + math.pi / 2
+
+
+def _rotate_z(points: np.ndarray, yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return points @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]], np.float32)
+
+
+def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, sequence: int) -> SequencePlan:
+    rng = np.random.default_rng([config.seed, sequence])
+    kind = preset.room_kinds[rng.integers(len(preset.room_kinds))]
+    room = sample_room(rng, kind, preset.max_depth_m)
+    height = float(rng.uniform(0.8, 2.2))
+    yaw = float(rng.uniform(-0.25, 0.25))
+    pitch = float(np.clip(math.atan2(height - 1.0, 3.5) + rng.uniform(-0.05, 0.1), 0.0, 0.45))
+    cam_x = float(rng.uniform(-0.3, 0.3) * room.width_m / 2)
+    camera = Camera(preset.intrinsics(), preset.width, preset.height, (cam_x, -0.3, height), yaw, pitch)
+
+    low = config.min_people or preset.people[0]
+    high = max(low, config.max_people or preset.people[1])
+    count = int(rng.integers(low, high + 1))
+    hfov = 2 * math.atan(preset.width / (2 * preset.focal_px))
+    duration = preset.sequence_length * preset.frame_dt_s
+    people: list[PersonPlan] = []
+    for _ in range(count):
+        look = PersonLook.sample(rng)
+        for _attempt in range(30):
+            activity = "walk" if rng.random() < (0.6 if kind != "room" else 0.4) else STATIONARY[rng.integers(5)]
+            distance = rng.uniform(*preset.person_distance_m)
+            lateral = rng.uniform(-0.75, 0.75) * distance * math.tan(hfov / 2)
+            x = cam_x + distance * math.sin(yaw) + lateral * math.cos(yaw)
+            y = -0.3 + distance * math.cos(yaw) - lateral * math.sin(yaw)
+            speed = float(rng.uniform(*WALK_SPEED_M_S)) if activity == "walk" else 0.0
+            heading = float(rng.uniform(-math.pi, math.pi))
+            if activity == "sit":
+                heading = -math.pi / 2 if rng.random() < 0.7 else math.pi / 2  # face the camera or away
+            end = (x + speed * duration * math.cos(heading), y + speed * duration * math.sin(heading))
+            inside = lambda px, py: (room.floor_x[0] <= px <= room.floor_x[1]  # noqa: E731
+                                     and room.floor_y[0] <= py <= room.floor_y[1])
+            if speed and not inside(*end):
+                heading += math.pi
+                end = (x + speed * duration * math.cos(heading), y + speed * duration * math.sin(heading))
+            clear = all(math.dist((x, y), p.start_xy) > 0.8 for p in people)
+            if inside(x, y) and inside(*end) and clear:
+                break
+        people.append(PersonPlan(look, activity, (float(x), float(y)), heading, speed, float(rng.random()),
+                                  body.colours(look)))
+        if activity == "sit":
+            seat_h, front, back = body.seat(body.posed(look, "sit", 0.0))
+            mirror = 1.0 if heading < 0 else -1.0  # heading -pi/2: yaw 0, model y = world y
+            fabric = Material("fabric", tuple(float(c) for c in FABRIC_COLOURS[rng.integers(len(FABRIC_COLOURS))]),
+                              (0.3, 0.3, 0.3), 0.05)
+            add_chair(room.meshes, x, y + mirror * front, y + mirror * back, seat_h, fabric, sofa=rng.random() < 0.3)
+    return SequencePlan(room, camera, people, float(rng.uniform(0.8, 1.3)), rng.uniform(0, 2 * math.pi, 6))
+
+
+def frame_people(body: BodyModel, plan: SequencePlan, t: float) -> list[PersonMesh]:
+    meshes = []
+    for person in plan.people:
+        x, y = person.start_xy
+        x += person.speed_m_s * t * math.cos(person.heading)
+        y += person.speed_m_s * t * math.sin(person.heading)
+        phase = (person.phase0 + (person.speed_m_s * t / STRIDE_M if person.speed_m_s else 0.3 * t)) % 1.0
+        vertices = _rotate_z(body.posed(person.look, person.activity, phase), _facing_yaw(person.heading))
+        vertices += np.array([x, y, 0.0], np.float32)
+        meshes.append(PersonMesh(vertices, body.faces, person.colours))
+    return meshes
+
+
+def moved_camera(plan: SequencePlan, t: float) -> Camera:
+    """The sequence's camera with a slow hand-held drift (about 1 degree, 2 cm)."""
+    c, a = plan.camera, plan.sway
+    x, y, z = c.position
+    return Camera(c.intrinsics, c.width, c.height,
+                  (x + 0.02 * math.sin(0.9 * t + a[0]), y + 0.02 * math.sin(0.7 * t + a[1]),
+                   z + 0.01 * math.sin(1.1 * t + a[2])),
+                  c.yaw + 0.017 * math.sin(0.8 * t + a[3]), c.pitch + 0.009 * math.sin(0.6 * t + a[4]))
+
+
+def person_records(depth_m: np.ndarray, instance: np.ndarray, camera: Camera) -> tuple[PersonRecord, ...]:
+    """Ground truth of each visible person from exact depth (0 = invalid) and instance ids."""
+    k = camera.intrinsics
+    records = []
+    for pid in sorted(int(i) for i in np.unique(instance) if i not in (0, 255)):
+        rows, cols = np.nonzero((instance == pid) & (depth_m > 0))
+        if len(rows) == 0:
+            continue
+        z = depth_m[rows, cols].astype(np.float64)
+        centroid = (float(((cols - k.cx) * z / k.fx).mean()), float(((rows - k.cy) * z / k.fy).mean()),
+                    float(z.mean()))
+        all_rows, all_cols = np.nonzero(instance == pid)
+        records.append(PersonRecord(pid, float(np.median(z)), centroid, int(len(all_rows)),
+                                    (int(all_cols.min()), int(all_rows.min()),
+                                     int(all_cols.max()) + 1, int(all_rows.max()) + 1)))
+    return tuple(records)
+
+
+class FrameRenderer:
+    """Renders frames of one configuration; keeps the body model and the last sequence plan."""
+
+    def __init__(self, config: SynthConfig, body: BodyModel | None = None):
+        self.config = config
+        self.preset = config.resolved_preset()
+        self.body = body or BodyModel()
+        self._plans: dict[int, SequencePlan] = {}
+
+    def plan(self, sequence: int) -> SequencePlan:
+        if sequence not in self._plans:
+            self._plans = {sequence: plan_sequence(self.body, self.preset, self.config, sequence)}
+        return self._plans[sequence]
+
+    def frame(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, FrameRecord]:
+        """(rgb uint8 (H, W, 3), depth metres (H, W), instance mask uint8 (H, W), record) of frame `index`."""
+        preset = self.preset
+        sequence, step = divmod(index, preset.sequence_length)
+        plan = self.plan(sequence)
+        t = step * preset.frame_dt_s
+        camera = moved_camera(plan, t)
+        people = frame_people(self.body, plan, t)
+        rendering = render(camera, plan.room.meshes, plan.room.lights, plan.room.light_power, people)
+        rng = np.random.default_rng([self.config.seed, sequence, step, 1])
+        exact = preset.sensor.clean(rendering.depth_m)
+        depth = exact if self.config.clean_depth else preset.sensor.measure(rendering.depth_m, rendering.albedo, rng)
+        rgb = camera_response(rendering.rgb, rng, plan.exposure)
+        activities = {str(i): p.activity for i, p in enumerate(plan.people, start=1)}
+        record = FrameRecord(
+            frame=f"{index:06d}", sequence=f"{preset.name}-{self.config.seed}-{sequence:05d}",
+            width=preset.width, height=preset.height, intrinsics=camera.intrinsics,
+            people=person_records(exact, rendering.instance, camera),
+            extra={"synthetic": True, "room": plan.room.kind, "activities": activities,
+                   "camera_height_m": round(camera.position[2], 4)},
+        )
+        return rgb, depth, rendering.instance, record
+
+
+def write_frame(root: Path, rgb: np.ndarray, depth_m: np.ndarray, mask: np.ndarray, record: FrameRecord) -> None:
+    """Write one frame's files, the record last, each atomically."""
+    paths = frame_paths(root, record.frame)
+    write_png(paths["rgb"], rgb)
+    write_png(paths["depth"], depth_to_png(depth_m))
+    write_png(paths["mask"], mask)
+    write_text(paths["record"], record.to_json())
+
+
+_worker: dict[str, object] = {}
+
+
+def _init_worker(config: SynthConfig, root: str) -> None:
+    _worker["renderer"] = FrameRenderer(config)
+    _worker["root"] = Path(root)
+
+
+def _render_and_write(index: int) -> int:
+    renderer: FrameRenderer = _worker["renderer"]  # type: ignore[assignment]
+    write_frame(_worker["root"], *renderer.frame(index))  # type: ignore[arg-type]
+    return index
+
+
+def _check_meta(root: Path, config: SynthConfig) -> None:
+    preset = config.resolved_preset()
+    meta = {"format": FORMAT, "name": root.name, "preset": config.preset, "max_depth_m": preset.max_depth_m,
+            "synthetic": config.identity()}
+    path = root / "dataset.json"
+    if path.exists():
+        existing = json.loads(path.read_text())
+        if existing.get("synthetic") != meta["synthetic"]:
+            raise ValueError(f"{path}: this folder holds frames generated with other options "
+                             f"({existing.get('synthetic')}); use another --out or the same options")
+        return
+    write_text(path, json.dumps(meta, indent=2, sort_keys=True) + "\n")
+
+
+def generate(config: SynthConfig, out: Path, *, workers: int = 1, progress: bool = True,
+             split_by: str = "sequence") -> int:
+    """Render frames [start, start + frames) into `out` (skipping finished ones); returns frames rendered."""
+    if config.frames < 1:
+        raise ValueError(f"--frames must be >= 1, got {config.frames}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    _check_meta(out, config)
+    todo = [i for i in range(config.start, config.start + config.frames)
+            if not frame_paths(out, f"{i:06d}")["record"].exists()]
+    bar = tqdm(total=config.frames, initial=config.frames - len(todo), desc=f"synth {config.preset}",
+               unit="frame", disable=not progress)
+    if todo and workers <= 1:
+        renderer = FrameRenderer(config)
+        for index in todo:
+            write_frame(out, *renderer.frame(index))
+            bar.update()
+    elif todo:
+        context = multiprocessing.get_context("fork")
+        with context.Pool(workers, initializer=_init_worker, initargs=(config, str(out))) as pool:
+            for _ in pool.imap_unordered(_render_and_write, todo, chunksize=max(1, min(8, len(todo) // workers))):
+                bar.update()
+    bar.close()
+    finalize(out, by=split_by, seed=config.seed)
+    return len(todo)

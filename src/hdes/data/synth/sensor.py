@@ -1,0 +1,57 @@
+"""A Kinect-like depth sensor and an RGB camera response on top of exact renderings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class DepthSensor:
+    """Depth noise and dropouts.
+
+    Axial noise sigma(z) = noise_base_m + noise_quad * (z - 0.4)^2 (Kinect v1 fit of Nguyen et
+    al. 2012); readings outside [min_range_m, max_range_m] are 0; pixels at depth edges,
+    on dark surfaces and beyond `far_dropout_from` of the range drop out at random.
+    """
+
+    min_range_m: float = 0.5
+    max_range_m: float = 9.757
+    noise_base_m: float = 0.0012
+    noise_quad: float = 0.0019
+    edge_jump_m: float = 0.1
+    edge_dropout: float = 0.6
+    dark_albedo: float = 0.05
+    dark_dropout: float = 0.5
+    far_dropout_from: float = 0.75
+
+    def clean(self, depth_m: np.ndarray) -> np.ndarray:
+        """Exact depth; 0 where nothing was hit or the reading would be out of range."""
+        return np.where((depth_m >= self.min_range_m) & (depth_m <= self.max_range_m), depth_m, 0.0).astype(np.float32)
+
+    def measure(self, depth_m: np.ndarray, albedo: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Noisy depth (H, W) metres, 0 = no measurement."""
+        depth = depth_m.astype(np.float64)
+        sigma = self.noise_base_m + self.noise_quad * np.square(np.maximum(depth - 0.4, 0.0))
+        noisy = depth + rng.standard_normal(depth.shape) * sigma
+        jump = np.zeros(depth.shape, bool)
+        dy = np.abs(np.diff(depth, axis=0)) > self.edge_jump_m
+        dx = np.abs(np.diff(depth, axis=1)) > self.edge_jump_m
+        jump[1:] |= dy
+        jump[:-1] |= dy
+        jump[:, 1:] |= dx
+        jump[:, :-1] |= dx
+        drop = jump & (rng.random(depth.shape) < self.edge_dropout)
+        drop |= (albedo < self.dark_albedo) & (rng.random(depth.shape) < self.dark_dropout)
+        far = np.clip((depth / self.max_range_m - self.far_dropout_from) / (1 - self.far_dropout_from), 0, 1)
+        drop |= rng.random(depth.shape) < 0.5 * far
+        measured = np.where(drop, 0.0, noisy)
+        return self.clean(measured)
+
+
+def camera_response(radiance: np.ndarray, rng: np.random.Generator, exposure: float = 1.0) -> np.ndarray:
+    """Linear radiance (H, W, 3) -> uint8 sRGB-like image with shot noise."""
+    exposed = 1.0 - np.exp(-radiance * exposure * 1.6)
+    exposed = exposed + rng.standard_normal(exposed.shape) * 0.012
+    return (np.clip(exposed, 0, 1) ** (1 / 2.2) * 255 + 0.5).astype(np.uint8)

@@ -1,0 +1,62 @@
+"""Pictures: colourised depth, instance-mask overlays and image grids (uint8 RGB arrays)."""
+
+from __future__ import annotations
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+#: distinct colours for person instances 1..N (index 0 unused)
+INSTANCE_COLOURS = np.array([(0, 0, 0), (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200),
+                             (245, 130, 48), (145, 30, 180), (70, 240, 240), (240, 50, 230), (210, 245, 60)],
+                            np.uint8)
+
+
+def _turbo(x: np.ndarray) -> np.ndarray:
+    """Polynomial approximation of the Turbo colormap (A. Mikhailov, 2019); x in [0, 1]."""
+    x = np.clip(x, 0.0, 1.0)[..., None]
+    coeffs = np.array([
+        [0.13572138, 0.09140261, 0.10667330], [4.61539260, 2.19418839, 12.64194608],
+        [-42.66032258, 4.84296658, -60.58204836], [132.13108234, -14.18503333, 110.36276771],
+        [-152.94239396, 4.27729857, -89.90310912], [59.28637943, 2.82956604, 27.34824973],
+    ])
+    rgb = sum(coeffs[k] * x**k for k in range(6))
+    return (np.clip(rgb, 0, 1) * 255).astype(np.uint8)
+
+
+def colorize_depth(depth_m: np.ndarray, max_depth_m: float = 10.0) -> np.ndarray:
+    """(H, W) metres -> (H, W, 3) uint8, near = red, far = blue; 0 (invalid) is black."""
+    rgb = _turbo(1.0 - np.asarray(depth_m, np.float32) / max_depth_m)
+    rgb[~(np.asarray(depth_m) > 0)] = 0
+    return rgb
+
+
+def overlay_instances(rgb: np.ndarray, instance: np.ndarray, alpha: float = 0.5) -> np.ndarray:
+    """Blend instance colours over an RGB image where instance > 0 (255 = ignore, shown grey)."""
+    out = rgb.astype(np.float32).copy()
+    ids = np.asarray(instance)
+    colours = INSTANCE_COLOURS[np.where(ids == 255, 0, (ids - 1) % (len(INSTANCE_COLOURS) - 1) + 1)]
+    person = (ids > 0) & (ids != 255)
+    out[person] = (1 - alpha) * out[person] + alpha * colours[person]
+    out[ids == 255] = 0.5 * out[ids == 255] + 64
+    return out.astype(np.uint8)
+
+
+def grid(rows: list[list[np.ndarray]], labels: list[str] | None = None, pad: int = 2) -> np.ndarray:
+    """Tile equally sized (H, W, 3) uint8 panels row by row; optional column labels on top."""
+    h, w = rows[0][0].shape[:2]
+    label_h = 14 if labels else 0
+    cols = max(len(r) for r in rows)
+    sheet = np.full((label_h + len(rows) * (h + pad) + pad, cols * (w + pad) + pad, 3), 255, np.uint8)
+    for r, row in enumerate(rows):
+        for c, panel in enumerate(row):
+            if panel.shape[:2] != (h, w):
+                panel = np.array(Image.fromarray(panel).resize((w, h), Image.NEAREST))
+            y, x = label_h + pad + r * (h + pad), pad + c * (w + pad)
+            sheet[y:y + h, x:x + w] = panel
+    if labels:
+        image = Image.fromarray(sheet)
+        draw = ImageDraw.Draw(image)
+        for c, label in enumerate(labels):
+            draw.text((pad + c * (w + pad) + 3, 1), label, fill=(0, 0, 0))
+        sheet = np.array(image)
+    return sheet
