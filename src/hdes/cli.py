@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from dataclasses import asdict
+from pathlib import Path
 
 from tqdm import tqdm
 
@@ -21,7 +22,7 @@ def _models_command(args: argparse.Namespace) -> int:
     if args.variants:
         rows += [(variant, "hdesnet", options) for variant, options in VARIANTS.items() if options]
     summaries = [summarize(label, sizes, model_name, **options)
-                 for label, model_name, options in tqdm(rows, desc="measuring models", disable=args.json)]
+                 for label, model_name, options in tqdm(rows, desc="measuring models", disable=True if args.json else None)]
     if args.json:
         json.dump([asdict(s) for s in summaries], sys.stdout, indent=2)
         print()
@@ -32,6 +33,32 @@ def _models_command(args: argparse.Namespace) -> int:
              + [f"{s.gmacs[k]:.3f}" for k in keys]
              + ["x".join(map(str, s.output_hw[k])) for k in keys] for s in summaries]
     print(_markdown_table(header, table))
+    return 0
+
+
+def _data_synth(args: argparse.Namespace) -> int:
+    from .data.synth.generator import SynthConfig, generate
+
+    config = SynthConfig(preset=args.preset, frames=args.frames, start=args.start, seed=args.seed,
+                         width=args.width, height=args.height, min_people=args.min_people,
+                         max_people=args.max_people, clean_depth=args.clean_depth,
+                         sequence_length=args.sequence_length)
+    rendered = generate(config, args.out, workers=args.workers, split_by=args.split_by)
+    print(f"{args.out}: {rendered} frames rendered, {config.frames - rendered} already there")
+    return 0
+
+
+def _data_check(args: argparse.Namespace) -> int:
+    from .data.check import check_dataset
+
+    print("\n".join(check_dataset(args.dir).lines()))
+    return 0
+
+
+def _data_show(args: argparse.Namespace) -> int:
+    from .data.sheet import write_contact_sheet
+
+    print(write_contact_sheet(args.dir, args.out, n=args.n, columns=args.columns))
     return 0
 
 
@@ -60,17 +87,62 @@ def build_parser() -> argparse.ArgumentParser:
                                                                 "and backbone variants")
     models.add_argument("--json", action="store_true", help="print JSON instead of a table")
     models.set_defaults(handler=_models_command)
+    _add_data_commands(commands)
     return parser
+
+
+def _add_data_commands(commands) -> None:
+    data = commands.add_parser("data", help="make, import, check and look at datasets",
+                               description="Datasets in the hdes format (docs/DATASETS.md).")
+    sub = data.add_subparsers(dest="data_command", metavar="COMMAND", required=True)
+
+    synth = sub.add_parser("synth", help="render a synthetic RGB-D people dataset",
+                           description="Render indoor scenes with posed people (anny bodies, Embree ray "
+                                       "casting). Reruns skip finished frames; the same seed gives "
+                                       "bit-identical frames whatever the worker count.")
+    synth.add_argument("--out", type=Path, required=True, help="dataset folder to create or extend")
+    synth.add_argument("--preset", default="cad60", choices=["cad60", "cad120", "epfl"],
+                       help="camera, scenes and people like the paper's dataset (default: %(default)s)")
+    synth.add_argument("--frames", type=int, default=200, help="frames to render (default: %(default)s)")
+    synth.add_argument("--start", type=int, default=0, help="first frame index, to split work across "
+                                                            "machines (default: %(default)s)")
+    synth.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    synth.add_argument("--workers", type=int, default=1, help="rendering processes (default: %(default)s)")
+    synth.add_argument("--width", type=int, help="image width in pixels (default: the preset's)")
+    synth.add_argument("--height", type=int, help="image height in pixels (default: the preset's)")
+    synth.add_argument("--min-people", type=int, help="people per sequence, at least (default: the preset's)")
+    synth.add_argument("--max-people", type=int, help="people per sequence, at most (default: the preset's)")
+    synth.add_argument("--sequence-length", type=int, help="frames per sequence (default: the preset's, 20)")
+    synth.add_argument("--clean-depth", action="store_true", help="exact depth: no sensor noise or dropouts")
+    synth.add_argument("--split-by", default="sequence", choices=["sequence", "frame"],
+                       help="9:1 train/test split unit (default: %(default)s, leak-free)")
+    synth.set_defaults(handler=_data_synth)
+
+    check = sub.add_parser("check", help="validate a dataset and print its statistics")
+    check.add_argument("dir", type=Path)
+    check.set_defaults(handler=_data_check)
+
+    show = sub.add_parser("show", help="draw a contact sheet of RGB | depth | mask")
+    show.add_argument("dir", type=Path)
+    show.add_argument("--n", type=int, default=16, help="frames on the sheet (default: %(default)s)")
+    show.add_argument("--columns", type=int, default=2, help="frames per row (default: %(default)s)")
+    show.add_argument("--out", type=Path, default=Path("sheet.png"), help="PNG to write (default: %(default)s)")
+    show.set_defaults(handler=_data_show)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    name = " ".join(filter(None, [args.command, getattr(args, "data_command", None)]))
     try:
         return args.handler(args)
     except (ValueError, TypeError, FileNotFoundError) as error:
-        print(f"hdes {args.command}: error: {error}", file=sys.stderr)
+        print(f"hdes {name}: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"hdes {name}: interrupted; finished work is kept, rerun the same command to resume",
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

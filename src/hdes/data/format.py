@@ -109,8 +109,8 @@ def write_text(path: Path, text: str) -> None:
 
 
 def write_png(path: Path, array: np.ndarray) -> None:
-    """Atomically write uint8 (H, W) / (H, W, 3) or uint16 (H, W) as PNG."""
-    _atomic(Path(path), lambda tmp: Image.fromarray(array).save(tmp, format="PNG"))
+    """Atomically write uint8 (H, W) / (H, W, 3) or uint16 (H, W) as PNG (fast zlib level 1)."""
+    _atomic(Path(path), lambda tmp: Image.fromarray(array).save(tmp, format="PNG", compress_level=1))
 
 
 # -- reading ---------------------------------------------------------------------------------

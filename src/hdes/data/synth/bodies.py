@@ -105,7 +105,7 @@ def pose_rotations(activity: str, phase: float) -> dict[str, tuple[float, float,
             "spine02": (0.08, 0.0, 0.0),
         })
     elif activity == "bend":
-        lean = -0.28 - 0.05 * s
+        lean = 0.28 + 0.05 * s  # +x tilts an upward bone forward (-y)
         rotations.update({f"spine0{k}": (lean, 0.0, 0.0) for k in (2, 3, 4, 5)})
         rotations.update({"upperleg01.L": (-0.25, 0.0, 0.0), "upperleg01.R": (-0.25, 0.0, 0.0),
                           "upperarm01.L": (-0.4, 0.5, 0.0), "upperarm01.R": (-0.4, -0.5, 0.0)})

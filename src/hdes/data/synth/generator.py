@@ -259,10 +259,12 @@ def generate(config: SynthConfig, out: Path, *, workers: int = 1, progress: bool
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _check_meta(out, config)
+    for stale in out.glob("*/.*.tmp"):  # left by a killed run: its frame has no record, so it is redone
+        stale.unlink()
     todo = [i for i in range(config.start, config.start + config.frames)
             if not frame_paths(out, f"{i:06d}")["record"].exists()]
     bar = tqdm(total=config.frames, initial=config.frames - len(todo), desc=f"synth {config.preset}",
-               unit="frame", disable=not progress)
+               unit="frame", disable=None if progress else True)
     if todo and workers <= 1:
         renderer = FrameRenderer(config)
         for index in todo:

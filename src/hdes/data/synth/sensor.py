@@ -51,7 +51,12 @@ class DepthSensor:
 
 
 def camera_response(radiance: np.ndarray, rng: np.random.Generator, exposure: float = 1.0) -> np.ndarray:
-    """Linear radiance (H, W, 3) -> uint8 sRGB-like image with shot noise."""
-    exposed = 1.0 - np.exp(-radiance * exposure * 1.6)
+    """Linear radiance (H, W, 3) -> uint8 sRGB-like image with shot noise.
+
+    Auto-exposure maps the median luminance to mid-grey; `exposure` biases it (0.8-1.3 is usual).
+    """
+    luminance = radiance @ np.array([0.3, 0.59, 0.11], np.float32)
+    gain = exposure * 0.45 / max(float(np.median(luminance)), 1e-3)
+    exposed = 1.0 - np.exp(-radiance * gain)
     exposed = exposed + rng.standard_normal(exposed.shape) * 0.012
     return (np.clip(exposed, 0, 1) ** (1 / 2.2) * 255 + 0.5).astype(np.uint8)

@@ -1,0 +1,58 @@
+"""`RGBDPersonDataset`: frames of an hdes-format dataset as tensors for training and evaluation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from .format import IGNORE_LABEL, frame_paths, read_depth_m, read_index, read_mask, read_meta, read_rgb, read_split
+
+PERSON_CLASS = 1
+
+
+def instance_to_labels(instance: np.ndarray) -> np.ndarray:
+    """Instance mask (0 background, k person k, 255 ignore) -> class labels (0, 1, 255)."""
+    return np.where(instance == IGNORE_LABEL, IGNORE_LABEL, (instance > 0).astype(np.uint8) * PERSON_CLASS)
+
+
+class RGBDPersonDataset(Dataset):
+    """One split of a dataset in the hdes format.
+
+    Each item: image (3, H, W) float in [0, 1], depth (1, H, W) metres (0 = invalid), labels
+    (H, W) long (0 background, 1 person, 255 ignore), instance (H, W) long, intrinsics (4,)
+    (fx, fy, cx, cy px), frame (str). `transform` maps that dict to another.
+    """
+
+    def __init__(self, root: str | Path, split: str | None = "train",
+                 transform: Callable[[dict], dict] | None = None):
+        self.root = Path(root)
+        self.meta = read_meta(self.root)
+        records = read_index(self.root)
+        if split is not None:
+            wanted = set(read_split(self.root, split))
+            records = [r for r in records if r.frame in wanted]
+        self.records = records
+        self.transform = transform
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __getitem__(self, index: int) -> dict:
+        record = self.records[index]
+        paths = frame_paths(self.root, record.frame)
+        rgb = read_rgb(paths["rgb"])
+        depth = read_depth_m(paths["depth"])
+        instance = read_mask(paths["mask"])
+        sample = {
+            "image": torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0,
+            "depth": torch.from_numpy(depth)[None],
+            "labels": torch.from_numpy(instance_to_labels(instance)).long(),
+            "instance": torch.from_numpy(instance).long(),
+            "intrinsics": torch.tensor(record.intrinsics.as_tuple(), dtype=torch.float32),
+            "frame": record.frame,
+        }
+        return self.transform(sample) if self.transform else sample

@@ -1,0 +1,94 @@
+"""Training-time transforms on a sample dict; geometry keeps depth metric and intrinsics right.
+
+A sample holds image (3, H, W) float [0, 1], depth (1, H, W) metres, labels (H, W) and
+instance (H, W) long, intrinsics (4,) = fx, fy, cx, cy in pixels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from ..resample import resize_labels
+
+
+@dataclass(frozen=True)
+class TransformConfig:
+    """The paper's augmentation is `hflip` alone, at the native size (no resize)."""
+
+    hflip: bool = True
+    resize: tuple[int, int] | None = None  # (H, W) applied first
+    crop: tuple[int, int] | None = None  # random (H, W) crop after resizing
+    color_jitter: float = 0.0  # max relative change of brightness, contrast and saturation
+
+
+def hflip(sample: dict) -> dict:
+    out = dict(sample)
+    for key in ("image", "depth", "labels", "instance"):
+        out[key] = sample[key].flip(-1)
+    fx, fy, cx, cy = sample["intrinsics"].tolist()
+    width = sample["image"].shape[-1]
+    out["intrinsics"] = torch.tensor([fx, fy, width - 1 - cx, cy], dtype=torch.float32)
+    return out
+
+
+def resize(sample: dict, size: tuple[int, int]) -> dict:
+    """Bilinear image; nearest depth (metric values untouched, holes stay holes) and masks."""
+    height, width = sample["image"].shape[-2:]
+    out = dict(sample)
+    out["image"] = F.interpolate(sample["image"][None], size=size, mode="bilinear", align_corners=False,
+                                 antialias=True)[0].clamp(0, 1)
+    out["depth"] = F.interpolate(sample["depth"][None], size=size, mode="nearest")[0]
+    out["labels"] = resize_labels(sample["labels"][None], size)[0]
+    out["instance"] = resize_labels(sample["instance"][None], size)[0]
+    sx, sy = size[1] / width, size[0] / height
+    fx, fy, cx, cy = sample["intrinsics"].tolist()
+    out["intrinsics"] = torch.tensor([fx * sx, fy * sy, (cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5])
+    return out
+
+
+def crop(sample: dict, top: int, left: int, size: tuple[int, int]) -> dict:
+    h, w = size
+    out = dict(sample)
+    for key in ("image", "depth", "labels", "instance"):
+        out[key] = sample[key][..., top:top + h, left:left + w]
+    fx, fy, cx, cy = sample["intrinsics"].tolist()
+    out["intrinsics"] = torch.tensor([fx, fy, cx - left, cy - top])
+    return out
+
+
+def color_jitter(sample: dict, strength: float, generator: torch.Generator | None = None) -> dict:
+    factors = 1 + (torch.rand(3, generator=generator) * 2 - 1) * strength
+    image = sample["image"] * factors[0]
+    mean = image.mean()
+    image = (image - mean) * factors[1] + mean
+    grey = image.mean(0, keepdim=True)
+    image = (image - grey) * factors[2] + grey
+    return {**sample, "image": image.clamp(0, 1)}
+
+
+class Transform:
+    """Callable applying a TransformConfig with torch's RNG (seeded per DataLoader worker)."""
+
+    def __init__(self, config: TransformConfig = TransformConfig()):
+        self.config = config
+
+    def __call__(self, sample: dict) -> dict:
+        c = self.config
+        if c.resize:
+            sample = resize(sample, c.resize)
+        if c.crop:
+            height, width = sample["image"].shape[-2:]
+            ch, cw = c.crop
+            if ch > height or cw > width:
+                raise ValueError(f"crop {ch}x{cw} is larger than the {height}x{width} image")
+            top = int(torch.randint(0, height - ch + 1, ()))
+            left = int(torch.randint(0, width - cw + 1, ()))
+            sample = crop(sample, top, left, c.crop)
+        if c.hflip and torch.rand(()) < 0.5:
+            sample = hflip(sample)
+        if c.color_jitter:
+            sample = color_jitter(sample, c.color_jitter)
+        return sample

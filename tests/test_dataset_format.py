@@ -1,0 +1,96 @@
+import numpy as np
+import pytest
+import torch
+
+from hdes.cli import main
+from hdes.data.dataset import RGBDPersonDataset
+from hdes.data.format import depth_to_png, read_index, write_png
+from hdes.data.splits import make_splits
+from hdes.data.transforms import Transform, TransformConfig, hflip, resize
+
+
+def test_check_reports_statistics(tiny_dataset, capsys):
+    assert main(["data", "check", str(tiny_dataset)]) == 0
+    out = capsys.readouterr().out
+    assert "frames       4 in 2 sequences (train 2, test 2)" in out
+    assert "2.000 - 4.000 m" in out
+
+
+@pytest.mark.parametrize("damage, message", [
+    ("missing", "rgb/000001.png: missing file"),
+    ("corrupt", "rgb/000001.png: unreadable image"),
+    ("size", "mask/000001.png: size 10x10, but the index says 64x48"),
+    ("metres", "depth/000001.png: depth looks like metres"),
+    ("centimetres", "depth/000001.png: depth looks like centimetres"),
+    ("eight_bit", "depth/000001.png: depth must be a 16-bit PNG"),
+])
+def test_check_names_the_broken_file(tiny_dataset, capsys, damage, message):
+    frame = tiny_dataset / "{}" / "000001.png"
+    if damage == "missing":
+        str_path = str(frame).format("rgb")
+        __import__("os").remove(str_path)
+    elif damage == "corrupt":
+        open(str(frame).format("rgb"), "wb").write(b"\x89PNG not really")
+    elif damage == "size":
+        write_png(str(frame).format("mask"), np.zeros((10, 10), np.uint8))
+    elif damage == "metres":
+        write_png(str(frame).format("depth"), np.full((48, 64), 3, np.uint16))
+    elif damage == "centimetres":
+        write_png(str(frame).format("depth"), np.full((48, 64), 300, np.uint16))
+    elif damage == "eight_bit":
+        write_png(str(frame).format("depth"), np.full((48, 64), 30, np.uint8))
+    assert main(["data", "check", str(tiny_dataset)]) == 2
+    errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(errors) == 1 and errors[0].startswith("hdes data check: error: ") and message in errors[0]
+
+
+def test_depth_png_round_trip_and_bad_values():
+    png = depth_to_png(np.array([[1.2345, np.nan, -1.0, 70.0]]))
+    assert png.tolist() == [[1234, 0, 0, 65535]] or png.tolist() == [[1235, 0, 0, 65535]]
+
+
+def test_splits_by_sequence_never_leak(tiny_dataset):
+    records = read_index(tiny_dataset)
+    splits = make_splits(records, by="sequence", seed=3)
+    seq = {r.frame: r.sequence for r in records}
+    assert not {seq[f] for f in splits["train"]} & {seq[f] for f in splits["test"]}
+    assert make_splits(records, by="sequence", seed=3) == splits
+    by_frame = make_splits(records, by="frame", test_share=0.5, seed=1)
+    assert len(by_frame["test"]) == 2 and len(by_frame["train"]) == 2
+
+
+def test_dataset_items(tiny_dataset):
+    ds = RGBDPersonDataset(tiny_dataset, split=None)
+    item = ds[0]
+    assert item["image"].shape == (3, 48, 64) and 0 <= item["image"].min() and item["image"].max() <= 1
+    assert item["depth"].shape == (1, 48, 64)
+    assert set(item["depth"].unique().tolist()) == {0.0, 2.0, 4.0}
+    assert set(item["labels"].unique().tolist()) == {0, 1}
+    assert item["intrinsics"].tolist() == [50.0, 50.0, 31.5, 23.5]
+    assert len(RGBDPersonDataset(tiny_dataset, "train")) + len(RGBDPersonDataset(tiny_dataset, "test")) == 4
+
+
+def test_resize_keeps_depth_metric_and_scales_intrinsics(tiny_dataset):
+    item = RGBDPersonDataset(tiny_dataset, split=None)[0]
+    small = resize(item, (24, 32))
+    assert small["image"].shape == (3, 24, 32)
+    assert set(small["depth"].unique().tolist()) <= {0.0, 2.0, 4.0}  # no blended depths
+    assert set(small["labels"].unique().tolist()) <= {0, 1}
+    fx, fy, cx, cy = small["intrinsics"].tolist()
+    assert (fx, fy) == (25.0, 25.0) and cx == pytest.approx(15.5) and cy == pytest.approx(11.5)
+
+
+def test_hflip_mirrors_pixels_and_principal_point(tiny_dataset):
+    item = RGBDPersonDataset(tiny_dataset, split=None)[0]
+    flipped = hflip(item)
+    assert torch.equal(flipped["depth"][..., 0], item["depth"][..., -1])
+    assert flipped["intrinsics"][2].item() == pytest.approx(63 - 31.5)
+
+
+def test_transform_pipeline_crop_and_jitter(tiny_dataset):
+    torch.manual_seed(0)
+    t = Transform(TransformConfig(hflip=True, resize=(40, 56), crop=(32, 48), color_jitter=0.2))
+    out = t(RGBDPersonDataset(tiny_dataset, split=None)[1])
+    assert out["image"].shape == (3, 32, 48) and out["labels"].shape == (32, 48)
+    with pytest.raises(ValueError, match="larger than"):
+        Transform(TransformConfig(crop=(100, 100)))(RGBDPersonDataset(tiny_dataset, split=None)[0])

@@ -1,0 +1,99 @@
+"""The synthetic generator end to end: every preset, `hdes data check`, determinism and resume."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hdes.cli import main
+from hdes.data.format import frame_paths, read_depth_m, read_index, read_mask, read_rgb
+from hdes.data.synth.generator import SynthConfig, generate
+
+SMALL = dict(width=160, height=120, sequence_length=2)
+
+
+def tree_bytes(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("preset", ["cad60", "cad120", "epfl"])
+def test_each_preset_generates_a_valid_dataset(tmp_path, preset, capsys):
+    out = tmp_path / preset
+    assert main(["data", "synth", "--out", str(out), "--preset", preset, "--frames", "4", "--width", "160",
+                 "--height", "120", "--sequence-length", "2", "--seed", "7"]) == 0
+    assert main(["data", "check", str(out)]) == 0
+    report = capsys.readouterr().out
+    assert "frames       4 in 2 sequences" in report and "160x120" in report
+    records = read_index(out)
+    for record in records:
+        depth = read_depth_m(frame_paths(out, record.frame)["depth"])
+        mask = read_mask(frame_paths(out, record.frame)["mask"])
+        assert 0 < depth.max() <= {"cad60": 9.757, "cad120": 12.4, "epfl": 8.0}[preset]
+        for person in record.people:
+            pixels = mask == person.id
+            assert pixels.sum() == person.pixels
+            # distance is the median exact depth of the person's pixels: sensor depth agrees closely
+            measured = depth[pixels & (depth > 0)]
+            assert abs(np.median(measured) - person.distance_m) < 0.05 * person.distance_m
+    if preset != "epfl":
+        assert all(len(r.people) <= 1 for r in records)
+
+
+def test_same_seed_is_bit_identical_across_worker_counts(tmp_path):
+    one = tmp_path / "one"
+    two = tmp_path / "two"
+    generate(SynthConfig(frames=6, seed=3, **SMALL), one, workers=1, progress=False)
+    generate(SynthConfig(frames=6, seed=3, **SMALL), two, workers=2, progress=False)
+    a, b = tree_bytes(one), tree_bytes(two)
+    a.pop("dataset.json"), b.pop("dataset.json")  # holds the folder name
+    assert a == b
+    other = tmp_path / "other"
+    generate(SynthConfig(frames=2, seed=4, **SMALL), other, workers=1, progress=False)
+    assert (other / "rgb/000000.png").read_bytes() != (one / "rgb/000000.png").read_bytes()
+
+
+def test_disjoint_ranges_merge_into_the_full_dataset(tmp_path):
+    full, parts = tmp_path / "full", tmp_path / "parts"
+    generate(SynthConfig(frames=4, seed=2, **SMALL), full, progress=False)
+    generate(SynthConfig(frames=2, start=2, seed=2, **SMALL), parts, progress=False)
+    generate(SynthConfig(frames=2, start=0, seed=2, **SMALL), parts, progress=False)
+    a, b = tree_bytes(full), tree_bytes(parts)
+    a.pop("dataset.json"), b.pop("dataset.json")
+    assert a == b
+
+
+def test_other_options_into_the_same_folder_are_refused(tmp_path, capsys):
+    out = tmp_path / "d"
+    generate(SynthConfig(frames=1, **SMALL), out, progress=False)
+    assert main(["data", "synth", "--out", str(out), "--frames", "1", "--seed", "9"]) == 2
+    assert "generated with other options" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_to_the_same_dataset(tmp_path):
+    reference, resumed = tmp_path / "reference", tmp_path / "resumed"
+    generate(SynthConfig(frames=12, seed=5, **SMALL), reference, progress=False)
+    command = [sys.executable, "-m", "hdes.cli", "data", "synth", "--out", str(resumed), "--frames", "12",
+               "--seed", "5", "--width", "160", "--height", "120", "--sequence-length", "2"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((resumed / "records").glob("*.json"))) < 3:
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    finished = sorted((resumed / "records").glob("*.json"))
+    assert 3 <= len(finished) < 12, "the run should have been killed part-way"
+    for record in finished:  # every recorded frame is complete and readable
+        paths = frame_paths(resumed, record.stem)
+        read_rgb(paths["rgb"]), read_depth_m(paths["depth"]), read_mask(paths["mask"])
+    rendered = generate(SynthConfig(frames=12, seed=5, **SMALL), resumed, progress=False)
+    assert rendered == 12 - len(finished)
+    a, b = tree_bytes(reference), tree_bytes(resumed)
+    a.pop("dataset.json"), b.pop("dataset.json")
+    assert a == b  # stale temp files of the killed frame are gone too
