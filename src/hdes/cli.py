@@ -62,6 +62,35 @@ def _data_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _data_import(args: argparse.Namespace) -> int:
+    from .data.format import Intrinsics
+    from .data.importers import import_dataset
+
+    intrinsics = Intrinsics(*_floats(args.intrinsics, 4, "--intrinsics")) if args.intrinsics else None
+    count = import_dataset(args.dataset, args.raw, args.out, depth_scale_mm=args.depth_scale, intrinsics=intrinsics,
+                           person_label=args.person_label, split_by=args.split_by, seed=args.seed)
+    print(f"{args.out}: {count} frames imported")
+    return 0
+
+
+def _data_label(args: argparse.Namespace) -> int:
+    from .data.label import LabelConfig, label_dataset
+
+    config = LabelConfig(args.score_threshold, args.mask_threshold, args.min_size, args.device)
+    print(f"{args.dir}: {label_dataset(args.dir, args.weights, config)} frames labelled")
+    return 0
+
+
+def _floats(text: str, count: int, flag: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != count:
+        raise ValueError(f"{flag} takes {count} comma-separated numbers, got {text!r}")
+    return values
+
+
 def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
     line = lambda cells: "| " + " | ".join(str(c).ljust(w) for c, w in zip(cells, widths)) + " |"  # noqa: E731
@@ -128,6 +157,33 @@ def _add_data_commands(commands) -> None:
     show.add_argument("--columns", type=int, default=2, help="frames per row (default: %(default)s)")
     show.add_argument("--out", type=Path, default=Path("sheet.png"), help="PNG to write (default: %(default)s)")
     show.set_defaults(handler=_data_show)
+
+    imp = sub.add_parser("import", help="convert CAD-60, CAD-120, EPFL RGB-D or the authors' prepared layout",
+                         description="Read a raw dataset's own layout, pair RGB and depth, convert depth to "
+                                     "millimetre PNGs and write the hdes format. Person masks start as 'ignore' "
+                                     "(255) unless the layout has labels; fill them with `hdes data label`.")
+    imp.add_argument("dataset", choices=["cad60", "cad120", "epfl", "released"])
+    imp.add_argument("raw", type=Path, help="the raw dataset folder")
+    imp.add_argument("--out", type=Path, required=True, help="dataset folder to write")
+    imp.add_argument("--depth-scale", type=float, help="millimetres per raw depth unit (default: cad60 1, "
+                                                       "cad120 0.1, epfl 1)")
+    imp.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels (default: the dataset's Kinect)")
+    imp.add_argument("--person-label", type=int, default=1, help="person id in released label maps "
+                                                                 "(default: %(default)s)")
+    imp.add_argument("--split-by", default="sequence", choices=["sequence", "frame"],
+                     help="9:1 train/test split unit (default: %(default)s)")
+    imp.add_argument("--seed", type=int, default=0, help="split seed (default: %(default)s)")
+    imp.set_defaults(handler=_data_import)
+
+    label = sub.add_parser("label", help="person masks from Mask R-CNN (COCO), as the paper made them")
+    label.add_argument("dir", type=Path)
+    label.add_argument("--weights", type=Path, help="torchvision maskrcnn_resnet50_fpn COCO weights (default: the "
+                                                    "torch hub cache)")
+    label.add_argument("--score-threshold", type=float, default=0.5, help="default: %(default)s")
+    label.add_argument("--mask-threshold", type=float, default=0.5, help="default: %(default)s")
+    label.add_argument("--min-size", type=int, default=800, help="Mask R-CNN input size (default: %(default)s)")
+    label.add_argument("--device", default="cpu", help="torch device (default: %(default)s)")
+    label.set_defaults(handler=_data_label)
 
 
 def main(argv: list[str] | None = None) -> int:

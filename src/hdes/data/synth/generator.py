@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ..format import FORMAT, FrameRecord, PersonRecord, depth_to_png, frame_paths, write_png, write_text
+from ..format import FORMAT, FrameRecord, depth_to_png, frame_paths, write_png, write_text
+from ..people import measure_people
 from ..splits import finalize
 from .bodies import BodyModel, PersonLook
 from .presets import SynthPreset, get_preset
@@ -158,24 +159,6 @@ def moved_camera(plan: SequencePlan, t: float) -> Camera:
                   c.yaw + 0.017 * math.sin(0.8 * t + a[3]), c.pitch + 0.009 * math.sin(0.6 * t + a[4]))
 
 
-def person_records(depth_m: np.ndarray, instance: np.ndarray, camera: Camera) -> tuple[PersonRecord, ...]:
-    """Ground truth of each visible person from exact depth (0 = invalid) and instance ids."""
-    k = camera.intrinsics
-    records = []
-    for pid in sorted(int(i) for i in np.unique(instance) if i not in (0, 255)):
-        rows, cols = np.nonzero((instance == pid) & (depth_m > 0))
-        if len(rows) == 0:
-            continue
-        z = depth_m[rows, cols].astype(np.float64)
-        centroid = (float(((cols - k.cx) * z / k.fx).mean()), float(((rows - k.cy) * z / k.fy).mean()),
-                    float(z.mean()))
-        all_rows, all_cols = np.nonzero(instance == pid)
-        records.append(PersonRecord(pid, float(np.median(z)), centroid, int(len(all_rows)),
-                                    (int(all_cols.min()), int(all_rows.min()),
-                                     int(all_cols.max()) + 1, int(all_rows.max()) + 1)))
-    return tuple(records)
-
-
 class FrameRenderer:
     """Renders frames of one configuration; keeps the body model and the last sequence plan."""
 
@@ -207,7 +190,7 @@ class FrameRenderer:
         record = FrameRecord(
             frame=f"{index:06d}", sequence=f"{preset.name}-{self.config.seed}-{sequence:05d}",
             width=preset.width, height=preset.height, intrinsics=camera.intrinsics,
-            people=person_records(exact, rendering.instance, camera),
+            people=measure_people(exact, rendering.instance, camera.intrinsics),
             extra={"synthetic": True, "room": plan.room.kind, "activities": activities,
                    "camera_height_m": round(camera.position[2], 4)},
         )

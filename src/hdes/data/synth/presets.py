@@ -18,7 +18,7 @@ class SynthPreset:
     people: tuple[int, int]  # min, max people per sequence
     room_kinds: tuple[str, ...]
     sensor: DepthSensor
-    person_distance_m: tuple[float, float] = (1.2, 5.0)
+    person_distance_m: tuple[float, float] = (1.0, 4.5)
     sequence_length: int = 20
     frame_dt_s: float = 0.1
 
