@@ -91,6 +91,66 @@ def _floats(text: str, count: int, flag: str) -> list[float]:
     return values
 
 
+def _model_options(args: argparse.Namespace) -> dict:
+    """--aspp/--backbone/... shortcuts plus --model-option KEY=VALUE (JSON values, else strings)."""
+    options = {}
+    for item in args.model_option or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--model-option takes KEY=VALUE, got {item!r}")
+        try:
+            options[key] = json.loads(value)
+        except json.JSONDecodeError:
+            options[key] = None if value == "None" else value
+    shortcuts = {"num_classes": args.num_classes, "backbone": args.backbone, "output_stride": args.output_stride,
+                 "width_mult": args.width_mult}
+    options.update({k: v for k, v in shortcuts.items() if v is not None})
+    if args.aspp is not None:
+        options["aspp"] = None if args.aspp == "none" else args.aspp
+    if args.no_fuse:
+        options["fuse"] = False
+    return options
+
+
+def _size(text: str | None) -> tuple[int, int] | None:
+    from .models.summary import parse_size
+
+    return parse_size(text) if text else None
+
+
+def _train(args: argparse.Namespace) -> int:
+    from .engine.config import TrainConfig, resolve_recipe
+    from .engine.trainer import resume_config, train
+
+    recipe = resolve_recipe(args.recipe, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                            weight_decay=args.weight_decay, optimizer=args.optimizer, momentum=args.momentum,
+                            lr_step_epochs=args.lr_step_epochs, lr_gamma=args.lr_gamma)
+    if args.resume:
+        config = resume_config(args.resume, epochs=args.epochs)
+    else:
+        if not args.data or not args.out:
+            raise ValueError("--data and --out are required (or --resume RUN)")
+        config = TrainConfig(
+            data=str(args.data), out=str(args.out), model=args.model, model_options=_model_options(args),
+            recipe=recipe, recipe_name=args.recipe, seed=args.seed, workers=args.workers, device=args.device,
+            precision=args.precision, channels_last=not args.no_channels_last, sync_bn=args.sync_bn,
+            resize=_size(args.resize), crop=_size(args.crop), hflip=not args.no_hflip,
+            color_jitter=args.color_jitter, depth_weight=args.depth_weight, seg_weight=args.seg_weight,
+            val_split=args.val_split, val_metric=args.val_metric, ckpt_every_steps=args.ckpt_every_steps,
+            init=str(args.init) if args.init else None)
+    train(config, resume=bool(args.resume), stop_after_steps=args.max_steps)
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from .engine.evaluate import run_evaluation
+
+    print(run_evaluation(args.ckpt, args.data, split=args.split, json_out=args.json, figures=args.figures,
+                         batch_size=args.batch_size, workers=args.workers, device=args.device,
+                         resize=_size(args.resize)))
+    return 0
+
+
 def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
     line = lambda cells: "| " + " | ".join(str(c).ljust(w) for c, w in zip(cells, widths)) + " |"  # noqa: E731
@@ -117,7 +177,78 @@ def build_parser() -> argparse.ArgumentParser:
     models.add_argument("--json", action="store_true", help="print JSON instead of a table")
     models.set_defaults(handler=_models_command)
     _add_data_commands(commands)
+    _add_train_commands(commands)
     return parser
+
+
+def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", default="hdesnet", help="registered model (see `hdes models`; default: "
+                                                           "%(default)s)")
+    parser.add_argument("--num-classes", type=int, help="segmentation classes (default: 2, background + person)")
+    parser.add_argument("--aspp", choices=["optimized", "original", "released", "none"], help="HDES-Net ASPP preset")
+    parser.add_argument("--backbone", help="HDES-Net backbone: mobilenet_v1, mobilenet_v2, resnet18, resnet50, vgg16")
+    parser.add_argument("--output-stride", type=int, choices=[16, 32], help="HDES-Net encoder stride")
+    parser.add_argument("--width-mult", type=float, help="MobileNet width multiplier")
+    parser.add_argument("--no-fuse", action="store_true", help="HDES-Net without semantic-to-depth fusion")
+    parser.add_argument("--model-option", "-o", action="append", metavar="KEY=VALUE",
+                        help="any other model option, repeatable")
+
+
+def _add_train_commands(commands) -> None:
+    from .engine.config import RECIPES, VAL_METRICS
+
+    tr = commands.add_parser(
+        "train", help="train a model with the paper's recipes",
+        description="Train a model on an hdes dataset. Checkpoints (RUN/last.pt every --ckpt-every-steps "
+                    "and every epoch, RUN/best.pt by --val-metric) are written atomically; --resume RUN "
+                    "continues a killed run exactly where it stopped. Under torchrun it trains with DDP.",
+        epilog="recipes: " + "; ".join(f"{k}: {r.optimizer} lr {r.lr:g}, wd {r.weight_decay:g}, x{r.lr_gamma:g} "
+                                       f"every {r.lr_step_epochs} epochs, {r.epochs} epochs, batch {r.batch_size}"
+                                       for k, r in RECIPES.items()))
+    _add_model_arguments(tr)
+    tr.add_argument("--data", type=Path, help="dataset folder (hdes format)")
+    tr.add_argument("--out", type=Path, help="run folder to create")
+    tr.add_argument("--resume", type=Path, metavar="RUN", help="continue the run in RUN (its saved config is used)")
+    tr.add_argument("--init", type=Path, metavar="CKPT", help="start from a checkpoint's weights")
+    tr.add_argument("--recipe", default="quick", choices=list(RECIPES), help="default: %(default)s")
+    for flag, kind in (("--epochs", int), ("--batch-size", int), ("--lr", float), ("--weight-decay", float),
+                       ("--momentum", float), ("--lr-step-epochs", int), ("--lr-gamma", float)):
+        tr.add_argument(flag, type=kind, help="override the recipe's value")
+    tr.add_argument("--optimizer", choices=["sgd", "adam"], help="override the recipe's optimizer")
+    tr.add_argument("--max-steps", type=int, help="stop after this many steps in total (checkpointed)")
+    tr.add_argument("--seed", type=int, default=0, help="data order, augmentation and initialisation "
+                                                        "(default: %(default)s)")
+    tr.add_argument("--workers", type=int, default=2, help="data-loading processes (default: %(default)s)")
+    tr.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N (default: %(default)s)")
+    tr.add_argument("--precision", default="fp32", choices=["fp32", "bf16", "fp16"],
+                    help="autocast: bf16 on CPU or CUDA, fp16 (AMP) on CUDA (default: %(default)s)")
+    tr.add_argument("--no-channels-last", action="store_true", help="keep NCHW memory layout")
+    tr.add_argument("--sync-bn", action="store_true", help="SyncBatchNorm across GPUs")
+    tr.add_argument("--resize", metavar="HxW", help="resize frames first (default: native size, as the paper)")
+    tr.add_argument("--crop", metavar="HxW", help="random crop after resizing")
+    tr.add_argument("--no-hflip", action="store_true", help="no horizontal flips")
+    tr.add_argument("--color-jitter", type=float, default=0.0, help="brightness/contrast/saturation jitter")
+    tr.add_argument("--depth-weight", type=float, default=1.0, help="default: %(default)s")
+    tr.add_argument("--seg-weight", type=float, default=1.0, help="default: %(default)s")
+    tr.add_argument("--val-split", default="test", help="split validated every epoch (default: %(default)s)")
+    tr.add_argument("--val-metric", default="rmse", choices=list(VAL_METRICS),
+                    help="picks RUN/best.pt (default: %(default)s)")
+    tr.add_argument("--ckpt-every-steps", type=int, default=200, help="default: %(default)s")
+    tr.set_defaults(handler=_train)
+
+    ev = commands.add_parser("eval", help="evaluate a checkpoint with the paper's metrics",
+                             description="RMSE, δ1 and People IoU as the paper defines them, plus MAE, AbsRel, "
+                                         "δ2, δ3, mIoU, errors on person pixels and per-person distance errors.")
+    ev.add_argument("--ckpt", type=Path, required=True, help="a checkpoint, or a run folder (its best.pt)")
+    ev.add_argument("--data", type=Path, required=True)
+    ev.add_argument("--split", default="test", help="default: %(default)s")
+    ev.add_argument("--json", type=Path, help="also write the metrics as JSON")
+    ev.add_argument("--figures", type=Path, help="write qualitative panels (like the paper's Fig. 5) here")
+    ev.add_argument("--batch-size", type=int, default=8)
+    ev.add_argument("--workers", type=int, default=2)
+    ev.add_argument("--device", default="auto")
+    ev.add_argument("--resize", metavar="HxW", help="resize frames (default: the run's training size)")
+    ev.set_defaults(handler=_eval)
 
 
 def _add_data_commands(commands) -> None:
@@ -192,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
     name = " ".join(filter(None, [args.command, getattr(args, "data_command", None)]))
     try:
         return args.handler(args)
-    except (ValueError, TypeError, FileNotFoundError) as error:
+    except (ValueError, TypeError, FileNotFoundError, FloatingPointError) as error:
         print(f"hdes {name}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -70,13 +70,14 @@ def color_jitter(sample: dict, strength: float, generator: torch.Generator | Non
 
 
 class Transform:
-    """Callable applying a TransformConfig with torch's RNG (seeded per DataLoader worker)."""
+    """Callable applying a TransformConfig; randomness from `generator` (default: torch's global RNG)."""
 
     def __init__(self, config: TransformConfig = TransformConfig()):
         self.config = config
 
-    def __call__(self, sample: dict) -> dict:
+    def __call__(self, sample: dict, generator: torch.Generator | None = None) -> dict:
         c = self.config
+        g = generator
         if c.resize:
             sample = resize(sample, c.resize)
         if c.crop:
@@ -84,11 +85,11 @@ class Transform:
             ch, cw = c.crop
             if ch > height or cw > width:
                 raise ValueError(f"crop {ch}x{cw} is larger than the {height}x{width} image")
-            top = int(torch.randint(0, height - ch + 1, ()))
-            left = int(torch.randint(0, width - cw + 1, ()))
+            top = int(torch.randint(0, height - ch + 1, (), generator=g))
+            left = int(torch.randint(0, width - cw + 1, (), generator=g))
             sample = crop(sample, top, left, c.crop)
-        if c.hflip and torch.rand(()) < 0.5:
+        if c.hflip and torch.rand((), generator=g) < 0.5:
             sample = hflip(sample)
         if c.color_jitter:
-            sample = color_jitter(sample, c.color_jitter)
+            sample = color_jitter(sample, c.color_jitter, g)
         return sample

@@ -130,7 +130,6 @@ class BodyModel:
         import torch
 
         self._torch, self._roma = torch, roma
-        torch.set_num_threads(1)  # bit-identical results whatever the worker count
         self.model = anny.Anny().to(dtype=torch.float32)
         self.bones = list(self.model.bone_labels)
         self.faces = self.model.faces.numpy().astype(np.int32)
@@ -151,8 +150,13 @@ class BodyModel:
         poses = torch.eye(4)[None, None].repeat(1, len(self.bones), 1, 1)
         for bone, rotvec in rotations.items():
             poses[0, self.bones.index(bone), :3, :3] = self._roma.rotvec_to_rotmat(torch.tensor(rotvec))
-        with torch.no_grad():
-            out = self.model(pose_parameters=poses, phenotype_kwargs=dict(look.phenotype))
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)  # the same arithmetic in every process: bit-identical across worker counts
+        try:
+            with torch.no_grad():
+                out = self.model(pose_parameters=poses, phenotype_kwargs=dict(look.phenotype))
+        finally:
+            torch.set_num_threads(threads)
         return out["rest_vertices"][0].numpy(), out["vertices"][0].numpy()
 
     def colours(self, look: PersonLook) -> np.ndarray:

@@ -254,7 +254,7 @@ def generate(config: SynthConfig, out: Path, *, workers: int = 1, progress: bool
             write_frame(out, *renderer.frame(index))
             bar.update()
     elif todo:
-        context = multiprocessing.get_context("fork")
+        context = multiprocessing.get_context("spawn")  # fork after torch has run threads can deadlock
         with context.Pool(workers, initializer=_init_worker, initargs=(config, str(out))) as pool:
             for _ in pool.imap_unordered(_render_and_write, todo, chunksize=max(1, min(8, len(todo) // workers))):
                 bar.update()

@@ -1,0 +1,1 @@
+"""Training and evaluation: recipes, the training loop, checkpoints, metrics over datasets."""

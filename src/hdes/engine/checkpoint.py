@@ -1,0 +1,113 @@
+"""Checkpoints: plain dicts of state dicts, config and RNG states, written atomically.
+
+Never a pickled module: `torch.load(..., weights_only=True)` reads them back.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..models import build
+
+CHECKPOINT_FORMAT = "hdes-checkpoint/1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is unreadable or does not fit; the message names the file."""
+
+
+def save_checkpoint(path: Path, payload: dict) -> None:
+    """torch.save to a temp file, then rename: `path` is always a complete checkpoint."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save({"format": CHECKPOINT_FORMAT, **payload}, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_checkpoint(path: Path) -> dict:
+    path = Path(path)
+    if path.is_dir():
+        path = path / "best.pt"
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # torch raises many types for a damaged file
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(error).__name__}); "
+                              f"use another one, e.g. RUN/last.pt") from None
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{path}: not an hdes checkpoint (no {CHECKPOINT_FORMAT!r} format tag)")
+    payload["path"] = str(path)
+    return payload
+
+
+def model_spec(checkpoint: dict) -> tuple[str, dict]:
+    config = checkpoint["config"]
+    return config["model"], dict(config.get("model_options", {}))
+
+
+def load_weights(model: nn.Module, checkpoint: dict, name: str, options: dict) -> None:
+    """Load the checkpoint's model weights into `model` (built as name(**options)), or explain the mismatch."""
+    saved_name, saved_options = model_spec(checkpoint)
+    path = checkpoint.get("path", "checkpoint")
+    if saved_name != name:
+        raise CheckpointError(f"{path}: holds a {saved_name!r} model, not {name!r}; pass --model {saved_name}")
+    state = checkpoint["model"]
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as error:
+        differing = {k: (saved_options.get(k), options.get(k)) for k in set(saved_options) | set(options)
+                     if saved_options.get(k) != options.get(k)}
+        detail = ", ".join(f"{k}={a!r} there vs {b!r} here" for k, (a, b) in sorted(differing.items()))
+        first = str(error).splitlines()[1].strip() if len(str(error).splitlines()) > 1 else str(error)
+        raise CheckpointError(f"{path}: weights do not fit {name}({', '.join(f'{k}={v!r}' for k, v in options.items())})"
+                              f": {detail or first}") from None
+
+
+def model_from_checkpoint(path: Path) -> tuple[nn.Module, dict]:
+    """Rebuild the model a checkpoint was trained as and load its weights."""
+    checkpoint = load_checkpoint(path)
+    name, options = model_spec(checkpoint)
+    model = build(name, **options)
+    load_weights(model, checkpoint, name, options)
+    return model, checkpoint
+
+
+def rng_state() -> dict:
+    state = {"torch": torch.get_rng_state(), "numpy": _numpy_state(), "python": _python_state()}
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def restore_rng(state: dict) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(("MT19937", np.array(state["numpy"]["keys"], dtype=np.uint32), state["numpy"]["pos"],
+                         state["numpy"]["has_gauss"], state["numpy"]["cached_gaussian"]))
+    version, internal, gauss = state["python"]
+    random.setstate((version, tuple(internal), gauss))
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def _numpy_state() -> dict:
+    _, keys, pos, has_gauss, cached = np.random.get_state()
+    return {"keys": keys.tolist(), "pos": int(pos), "has_gauss": int(has_gauss), "cached_gaussian": float(cached)}
+
+
+def _python_state() -> list:
+    version, internal, gauss = random.getstate()
+    return [version, list(internal), gauss]

@@ -1,0 +1,161 @@
+"""hdes train / hdes eval end to end on tiny synthetic data: learning, resume, DDP, evaluation."""
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from hdes.cli import main
+from hdes.data.synth.generator import SynthConfig, generate
+from hdes.engine.checkpoint import model_from_checkpoint
+from hdes.engine.config import TrainConfig, resolve_recipe
+from hdes.engine.trainer import train
+
+TINY_MODEL = {"width_mult": 0.25, "channels": 16}
+
+
+@pytest.fixture(scope="module")
+def synth_set(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("synth") / "cad60"
+    generate(SynthConfig(frames=24, seed=1, width=80, height=64, sequence_length=4), out, progress=False)
+    return out
+
+
+def config(data: Path, out: Path, **overrides) -> TrainConfig:
+    fields = dict(data=str(data), out=str(out), model="hdesnet", model_options=TINY_MODEL,
+                  recipe=resolve_recipe("quick", epochs=3, batch_size=4, lr=3e-3), workers=0,
+                  ckpt_every_steps=2, device="cpu")
+    fields.update(overrides)
+    return TrainConfig(**fields)
+
+
+def losses(run: Path) -> list[float]:
+    with open(run / "log.csv") as f:
+        return [float(r["loss"]) for r in csv.DictReader(f) if r["kind"] == "train"]
+
+
+def test_tiny_run_learns_and_writes_checkpoints(synth_set, tmp_path):
+    result = train(config(synth_set, tmp_path / "run", recipe=resolve_recipe("quick", epochs=6, batch_size=4,
+                                                                             lr=3e-3)), progress=False)
+    history = losses(tmp_path / "run")
+    assert len(history) == 6 * (20 // 4)
+    assert sum(history[-5:]) / 5 < 0.7 * sum(history[:5]) / 5
+    for name in ("last.pt", "best.pt", "config.json", "log.csv"):
+        assert (tmp_path / "run" / name).exists()
+    assert result.results["images"] == 4 and result.results["rmse"] is not None
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert saved["recipe"]["epochs"] == 6 and saved["model_options"] == TINY_MODEL
+
+
+def test_existing_run_is_not_overwritten(synth_set, tmp_path, capsys):
+    args = ["train", "--data", str(synth_set), "--out", str(tmp_path / "run"), "--width-mult", "0.25",
+            "--epochs", "1", "--batch-size", "4", "--workers", "0", "--max-steps", "1"]
+    assert main(args) == 0
+    assert main(args) == 2
+    assert "holds a run already; continue it with --resume" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_to_identical_weights(synth_set, tmp_path):
+    reference = train(config(synth_set, tmp_path / "reference"), progress=False).model.state_dict()
+    run = tmp_path / "killed"
+    config(synth_set, run).save(tmp_path / "killed.json")
+    code = ("import json,sys; from hdes.engine.config import TrainConfig; from hdes.engine.trainer import train; "
+            "c=TrainConfig.from_dict(json.load(open(sys.argv[1]))); train(c, progress=False)")
+    process = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "killed.json")], start_new_session=True)
+    deadline = time.time() + 120
+    step = 0
+    while time.time() < deadline and step < 7:
+        if (run / "last.pt").exists():
+            try:
+                step = torch.load(run / "last.pt", weights_only=True)["global_step"]
+            except Exception:  # replaced while reading
+                pass
+        time.sleep(0.02)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    assert 7 <= step < 15, f"killed at step {step}; the run has 15"
+    assert main(["train", "--resume", str(run)]) == 0
+    resumed, _ = model_from_checkpoint(run / "last.pt")
+    for key, value in reference.items():
+        assert torch.equal(value, resumed.state_dict()[key]), key
+
+
+@pytest.mark.slow
+def test_ddp_two_processes_match_single_process(synth_set, tmp_path):
+    steps = 3
+    single = train(config(synth_set, tmp_path / "single", recipe=resolve_recipe("quick", epochs=1, batch_size=4,
+                                                                                lr=1e-3)), progress=False,
+                   stop_after_steps=steps)
+    ddp = tmp_path / "ddp"
+    config(synth_set, ddp, recipe=resolve_recipe("quick", epochs=1, batch_size=4, lr=1e-3)).save(
+        tmp_path / "ddp.json")
+    torchrun = Path(sys.executable).with_name("torchrun")
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    subprocess.run([str(torchrun), "--nproc_per_node=2", "--master_port=29517",
+                    str(Path(__file__).with_name("ddp_worker.py")), str(tmp_path / "ddp.json"), str(steps)],
+                   check=True, env=env, timeout=300)
+    rank0 = torch.load(ddp / "rank0.pt", weights_only=True)
+    rank1 = torch.load(ddp / "rank1.pt", weights_only=True)
+    for key in rank0:  # DDP keeps the replicas identical (BatchNorm running stats are per rank)
+        if "running_" not in key and "num_batches" not in key:
+            assert torch.equal(rank0[key], rank1[key]), key
+    # same global batch of 4 (2 per rank): the mean loss agrees within 3 % (measured: < 1 %); per-rank BatchNorm
+    # statistics over 2 instead of 4 images are the only difference (SyncBatchNorm needs CUDA)
+    single_losses, ddp_losses = losses(tmp_path / "single"), losses(ddp)
+    assert len(ddp_losses) == steps
+    for a, b in zip(single_losses, ddp_losses):
+        assert abs(a - b) < 0.03 * a
+    assert single.global_step == steps
+
+
+def test_eval_reproduces_the_metrics_module(synth_set, tmp_path, capsys):
+    from hdes.data.dataset import RGBDPersonDataset
+    from hdes.metrics import Evaluator
+
+    train(config(synth_set, tmp_path / "run", recipe=resolve_recipe("quick", epochs=1, batch_size=4)),
+          progress=False)
+    assert main(["eval", "--ckpt", str(tmp_path / "run"), "--data", str(synth_set), "--json",
+                 str(tmp_path / "eval.json"), "--figures", str(tmp_path / "fig"), "--workers", "0"]) == 0
+    printed = capsys.readouterr().out
+    assert "| RMSE (m) ↓ |" in printed and "People IoU" in printed
+    reported = json.loads((tmp_path / "eval.json").read_text())
+    model, _ = model_from_checkpoint(tmp_path / "run" / "best.pt")
+    model.eval()
+    evaluator = Evaluator()
+    with torch.no_grad():
+        for item in RGBDPersonDataset(synth_set, "test"):
+            evaluator.update(model(item["image"][None]), item["depth"][None], item["labels"][None])
+    expected = evaluator.compute()
+    for key in ("rmse", "mae", "absrel", "delta1", "people_iou", "miou", "person_rmse"):
+        assert reported[key] == pytest.approx(expected[key], rel=1e-5, abs=1e-7), key
+    assert len(list((tmp_path / "fig").glob("*.png"))) == 4
+
+
+def test_bad_checkpoints_give_one_clear_error(synth_set, tmp_path, capsys):
+    train(config(synth_set, tmp_path / "run", recipe=resolve_recipe("quick", epochs=1, batch_size=4)),
+          progress=False)
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes((tmp_path / "run" / "best.pt").read_bytes()[:1000])
+    cases = [
+        (["eval", "--ckpt", str(corrupt), "--data", str(synth_set)], "corrupt.pt: not a readable checkpoint"),
+        (["train", "--data", str(synth_set), "--out", str(tmp_path / "a"), "--model", "fastdepth", "--init",
+          str(tmp_path / "run" / "best.pt")], "holds a 'hdesnet' model, not 'fastdepth'"),
+        (["train", "--data", str(synth_set), "--out", str(tmp_path / "b"), "--width-mult", "0.25",
+          "-o", "channels=16", "--num-classes", "5", "--init", str(tmp_path / "run" / "best.pt")],
+         "weights do not fit hdesnet"),
+        (["eval", "--ckpt", str(tmp_path / "nothing.pt"), "--data", str(synth_set)], "no such checkpoint"),
+    ]
+    for args, message in cases:
+        assert main(args) == 2, args
+        errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+        assert len(errors) == 1 and message in errors[0], errors
+    shutil.rmtree(tmp_path / "run")
