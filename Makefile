@@ -16,7 +16,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 demo: $(STAMP)
-	$(BIN)/hdes models
+	$(BIN)/hdes demo
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache

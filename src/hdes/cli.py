@@ -151,6 +151,82 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from .deploy.backends import model_info
+    from .deploy.export import export
+    from .engine.checkpoint import model_from_checkpoint
+    from .engine.config import TrainConfig
+
+    model, checkpoint = model_from_checkpoint(args.ckpt)
+    config = TrainConfig.from_dict(checkpoint["config"])
+    if args.dynamic and args.size:
+        raise ValueError("give --size HxW or --dynamic, not both")
+    input_hw = None if args.dynamic else (_size(args.size) or config.resize)
+    if input_hw is None and not args.dynamic:
+        raise ValueError(f"{args.ckpt} was trained at native size: give --size HxW (e.g. 240x320) or --dynamic")
+    info = model_info(model, config.model, config.model_options, input_hw, config.max_depth_m, args.precision)
+    out = export(model, info, args.format, args.out, precision=args.precision, calib=args.calib,
+                 calib_frames=args.calib_frames)
+    print(f"{out}: {args.format} {args.precision}, input {'dynamic' if input_hw is None else '%dx%d' % input_hw}")
+    return 0
+
+
+def _bench_speed(args: argparse.Namespace) -> int:
+    from .deploy.benchmark import PAPER_TABLES, markdown_report, run_speed_benchmark, write_report
+    from .models.summary import parse_size
+
+    models = args.models.split(",") if args.models else []
+    if args.paper_tables:
+        models += [label for columns in PAPER_TABLES.values() for _, label in columns]
+    models = list(dict.fromkeys(models)) or ["hdesnet", "fastdepth"]
+    report = run_speed_benchmark(models, args.backends.split(","), [parse_size(s) for s in args.sizes.split(",")],
+                                 threads=args.threads, rounds=args.rounds, block_s=args.block_s)
+    write_report(report, args.json, args.markdown)
+    print(markdown_report(report))
+    return 0
+
+
+def _open_predictor(model: str | None, backend: str | None, device: str, threads: int | None):
+    from .deploy.predictor import Predictor, default_model_path
+
+    path = Path(model) if model else default_model_path()
+    backend = backend or {".onnx": "onnxruntime", ".xml": "openvino", ".engine": "tensorrt"}.get(path.suffix, "torch")
+    return Predictor(path, backend=backend, device=device, threads=threads)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .perception.pipeline import RunConfig, run
+
+    intrinsics = tuple(_floats(args.intrinsics, 4, "--intrinsics")) if args.intrinsics else None
+    predictor = _open_predictor(args.model, args.backend, args.device, args.threads)
+    config = RunConfig(out=args.out, warn_distance_m=args.warn_distance, intrinsics=intrinsics, hfov_deg=args.hfov,
+                       show=args.show, json_stdout=args.json, max_frames=args.max_frames)
+    summary = run(args.source, predictor, config)
+    report = (f"{summary.frames} frames, {summary.fps:.1f} FPS end to end, model + people "
+              f"{summary.model_fps:.1f} FPS (median), {summary.skipped} unreadable, {summary.dropped} dropped")
+    print(report, file=sys.stderr if args.json else sys.stdout)
+    for path in summary.outputs:
+        print(f"  {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from .perception.demo import demo
+
+    summary, score = demo(args.out, frames=args.frames, model=args.model, backend=args.backend or "torch")
+    print(f"demo: {summary.frames} frames, {summary.fps:.1f} FPS end to end (model + people "
+          f"{summary.model_fps:.1f} FPS) on this machine")
+    if score.median_abs_m is not None:
+        print(f"distance to each person vs ground truth: median error {score.median_abs_m:.3f} m "
+              f"({100 * score.median_rel:.1f} %), {score.matched} person-frames matched, {score.missed} missed")
+    else:
+        print(f"no person matched the ground truth ({score.missed} missed)")
+    print("outputs:")
+    for path in summary.outputs:
+        print(f"  {path}")
+    return 0
+
+
 def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
     line = lambda cells: "| " + " | ".join(str(c).ljust(w) for c, w in zip(cells, widths)) + " |"  # noqa: E731
@@ -178,7 +254,80 @@ def build_parser() -> argparse.ArgumentParser:
     models.set_defaults(handler=_models_command)
     _add_data_commands(commands)
     _add_train_commands(commands)
+    _add_deploy_commands(commands)
+    _add_run_commands(commands)
     return parser
+
+
+def _add_run_commands(commands) -> None:
+    r = commands.add_parser(
+        "run", help="depth, person masks and each person's distance on images, videos or a camera",
+        description="Run the model on SOURCE (an image, a folder of images, a video file or a camera index) and "
+                    "report every person: distance (median depth), nearest point, 3D centroid, bearing and box. "
+                    "Writes an annotated video (or PNGs for images) and people.jsonl to --out.")
+    r.add_argument("source", help="image, folder, video file or camera index (0, 1, ...)")
+    r.add_argument("--model", help="checkpoint, .safetensors, .onnx, .xml or .engine (default: the shipped "
+                                   "HDES-Net weights)")
+    r.add_argument("--backend", choices=["torch", "onnxruntime", "openvino", "tensorrt"],
+                   help="default: from the model file's extension")
+    r.add_argument("--device", default="cpu", help="default: %(default)s")
+    r.add_argument("--threads", type=int, help="inference threads")
+    r.add_argument("--out", type=Path, help="folder for annotated.mp4 / annotated/*.png and people.jsonl")
+    r.add_argument("--show", action="store_true", help="show the annotated frames in a window")
+    r.add_argument("--json", action="store_true", help="print each frame's JSON line to stdout")
+    r.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels of the source frames")
+    r.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics; "
+                                              "default: a Kinect-like 63 degrees)")
+    r.add_argument("--warn-distance", type=float, metavar="M", help="flag people nearer than M metres")
+    r.add_argument("--max-frames", type=int, help="stop after this many frames")
+    r.set_defaults(handler=_run)
+
+    d = commands.add_parser("demo", help="the offline demo: a synthetic clip through `hdes run`",
+                            description="Render a short synthetic clip of people walking toward and past the "
+                                        "camera, run the pipeline with the shipped weights, and score each "
+                                        "person's distance against the clip's exact ground truth.")
+    d.add_argument("--out", type=Path, default=Path("demo_out"), help="default: %(default)s")
+    d.add_argument("--frames", type=int, default=60, help="clip length at 10 frames/s (default: %(default)s)")
+    d.add_argument("--model", help="another model file (default: the shipped weights)")
+    d.add_argument("--backend", choices=["torch", "onnxruntime", "openvino"], help="default: torch")
+    d.set_defaults(handler=_demo)
+
+
+def _add_deploy_commands(commands) -> None:
+    ex = commands.add_parser("export", help="export a checkpoint to ONNX, OpenVINO or TensorRT (fp32/fp16/bf16/int8)",
+                             description="ONNX (opset 18, input 'image', outputs 'depth' and 'seg', hdes metadata), "
+                                         "OpenVINO IR, or a TensorRT engine. INT8 is static post-training "
+                                         "quantization (QDQ, per-channel) calibrated on --calib frames.")
+    ex.add_argument("--ckpt", type=Path, required=True, help="checkpoint, or a run folder (its best.pt)")
+    ex.add_argument("--format", required=True, choices=["onnx", "openvino", "tensorrt"])
+    ex.add_argument("--precision", default="fp32", choices=["fp32", "fp16", "bf16", "int8"],
+                    help="default: %(default)s")
+    ex.add_argument("--calib", type=Path, help="calibration frames for int8: an hdes dataset or an image folder")
+    ex.add_argument("--calib-frames", type=int, default=64, help="default: %(default)s")
+    ex.add_argument("--size", metavar="HxW", help="fixed input size (default: the run's training size)")
+    ex.add_argument("--dynamic", action="store_true", help="dynamic batch, height and width")
+    ex.add_argument("--out", type=Path, required=True, help="file to write (.onnx, .xml or .engine)")
+    ex.set_defaults(handler=_export)
+
+    bench = commands.add_parser("bench", help="benchmarks")
+    bench_sub = bench.add_subparsers(dest="bench_command", metavar="COMMAND", required=True)
+    speed = bench_sub.add_parser(
+        "speed", help="batch-1 latency and FPS of models on backends",
+        description="Exports each model (random weights) per size, then times every (model, backend, size) "
+                    "in interleaved blocks so that ratios measured in one run hold. Prints the paper's "
+                    "Tables 4, 5 and 7 layouts.")
+    speed.add_argument("--models", help="comma-separated registry names or variants (default: hdesnet,fastdepth)")
+    speed.add_argument("--paper-tables", action="store_true", help="add every model of the paper's Tables 4, 5, 7")
+    speed.add_argument("--backends", default="torch,onnxruntime,openvino",
+                       help="comma-separated: torch, onnxruntime[-int8], openvino[-bf16|-int8], tensorrt[-int8] "
+                            "(default: %(default)s)")
+    speed.add_argument("--sizes", default="240x320", help="HxW, comma-separated (default: %(default)s)")
+    speed.add_argument("--threads", type=int, default=2, help="default: %(default)s")
+    speed.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default: %(default)s)")
+    speed.add_argument("--block-s", type=float, default=0.3, help="seconds per block (default: %(default)s)")
+    speed.add_argument("--json", type=Path, help="write the raw results")
+    speed.add_argument("--markdown", type=Path, help="write the tables")
+    speed.set_defaults(handler=_bench_speed)
 
 
 def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
@@ -320,10 +469,11 @@ def _add_data_commands(commands) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    name = " ".join(filter(None, [args.command, getattr(args, "data_command", None)]))
+    name = " ".join(filter(None, [args.command, getattr(args, "data_command", None),
+                                  getattr(args, "bench_command", None)]))
     try:
         return args.handler(args)
-    except (ValueError, TypeError, FileNotFoundError, FloatingPointError) as error:
+    except (ValueError, TypeError, FileNotFoundError, FloatingPointError, ImportError) as error:
         print(f"hdes {name}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

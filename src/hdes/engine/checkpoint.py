@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..data.format import publish
 from ..models import build
 
 CHECKPOINT_FORMAT = "hdes-checkpoint/1"
@@ -31,18 +32,60 @@ def save_checkpoint(path: Path, payload: dict) -> None:
     os.close(fd)
     try:
         torch.save({"format": CHECKPOINT_FORMAT, **payload}, tmp)
-        os.replace(tmp, path)
+        publish(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
 
 
+def save_weights(path: Path, checkpoint: dict, dtype: torch.dtype = torch.float16) -> None:
+    """Weights only, as safetensors (fp16 by default), with the run's config and results as metadata."""
+    import json
+
+    from safetensors.torch import save_file
+
+    tensors = {k: (v.to(dtype) if v.is_floating_point() else v).contiguous() for k, v in checkpoint["model"].items()}
+    metadata = {"format": CHECKPOINT_FORMAT, "config": json.dumps(checkpoint["config"]),
+                "results": json.dumps(checkpoint.get("results", {}))}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        save_file(tensors, tmp, metadata=metadata)
+        publish(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _load_safetensors(path: Path) -> dict:
+    import json
+
+    from safetensors import safe_open
+
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            metadata = f.metadata() or {}
+            state = {k: f.get_tensor(k) for k in f.keys()}
+    except Exception as error:
+        raise CheckpointError(f"{path}: not a readable safetensors file ({type(error).__name__})") from None
+    if metadata.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{path}: not hdes weights (no {CHECKPOINT_FORMAT!r} metadata)")
+    state = {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
+    return {"format": CHECKPOINT_FORMAT, "model": state, "config": json.loads(metadata["config"]),
+            "results": json.loads(metadata.get("results", "{}"))}
+
+
 def load_checkpoint(path: Path) -> dict:
+    """An hdes checkpoint (.pt), weights file (.safetensors) or run folder (its best.pt)."""
     path = Path(path)
     if path.is_dir():
         path = path / "best.pt"
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint")
+    if path.suffix == ".safetensors":
+        return {**_load_safetensors(path), "path": str(path)}
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch raises many types for a damaged file

@@ -125,6 +125,9 @@ class BodyModel:
         if not cache.exists():
             print(f"hdes: building the body-model cache in {cache} (~800 MB, about 90 s, once)",
                   file=sys.stderr, flush=True)
+        import warp  # anny's skinning kernels; quiet, so the CLI's output stays readable
+
+        warp.config.log_level = warp.LOG_ERROR
         import anny  # imported here: heavy, and it reads ANNY_CACHE_DIR at import
         import roma
         import torch

@@ -29,6 +29,7 @@ from .sensor import camera_response
 STATIONARY = ("stand", "sit", "bend", "arms_up", "wave")
 WALK_SPEED_M_S = (0.6, 1.4)
 STRIDE_M = 1.3  # distance of one gait cycle
+SCENARIOS = ("random", "approach")
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,11 @@ class SynthConfig:
     max_people: int | None = None
     clean_depth: bool = False
     sequence_length: int | None = None
+    scenario: str = "random"  # or "approach": one person walks up to the camera, another crosses
+
+    def __post_init__(self) -> None:
+        if self.scenario not in SCENARIOS:
+            raise ValueError(f"unknown scenario {self.scenario!r}; choose one of: {', '.join(SCENARIOS)}")
 
     def resolved_preset(self) -> SynthPreset:
         preset = get_preset(self.preset).at_size(self.width, self.height)
@@ -92,6 +98,8 @@ def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, seq
     rng = np.random.default_rng([config.seed, sequence])
     kind = preset.room_kinds[rng.integers(len(preset.room_kinds))]
     room = sample_room(rng, kind, preset.max_depth_m)
+    while config.scenario == "approach" and (room.length_m < 7.0 or room.width_m < 5.0):
+        room = sample_room(rng, kind, preset.max_depth_m)
     height = float(rng.uniform(0.8, 2.2))
     yaw = float(rng.uniform(-0.25, 0.25))
     pitch = float(np.clip(math.atan2(height - 1.0, 3.5) + rng.uniform(-0.05, 0.1), 0.0, 0.45))
@@ -104,6 +112,8 @@ def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, seq
     hfov = 2 * math.atan(preset.width / (2 * preset.focal_px))
     duration = preset.sequence_length * preset.frame_dt_s
     people: list[PersonPlan] = []
+    if config.scenario == "approach":
+        return _approach_plan(body, rng, room, camera, duration)
     for _ in range(count):
         look = PersonLook.sample(rng)
         for _attempt in range(30):
@@ -134,6 +144,23 @@ def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, seq
                               (0.3, 0.3, 0.3), 0.05)
             add_chair(room.meshes, x, y + mirror * front, y + mirror * back, seat_h, fabric, sofa=rng.random() < 0.3)
     return SequencePlan(room, camera, people, float(rng.uniform(0.8, 1.3)), rng.uniform(0, 2 * math.pi, 6))
+
+
+def _approach_plan(body: BodyModel, rng: np.random.Generator, room, camera: Camera, duration: float
+                   ) -> SequencePlan:
+    """One person walks from ~6 m up to ~1.5 m in front of the camera; another crosses at ~3 m."""
+    cam_x, cam_y, _ = camera.position
+    walker, crosser = PersonLook.sample(rng), PersonLook.sample(rng)
+    start_y, end_y = cam_y + 6.0, cam_y + 1.5
+    x0, x1 = room.floor_x
+    people = [
+        PersonPlan(walker, "walk", (cam_x + 0.3, start_y), -math.pi / 2, (start_y - end_y) / duration,
+                   float(rng.random()), body.colours(walker)),
+        PersonPlan(crosser, "walk", (x0, cam_y + 3.2), 0.0, (x1 - x0) / duration, float(rng.random()),
+                   body.colours(crosser)),
+    ]
+    return SequencePlan(room, Camera(camera.intrinsics, camera.width, camera.height, camera.position, 0.0,
+                                     camera.pitch), people, 1.0, rng.uniform(0, 2 * math.pi, 6))
 
 
 def frame_people(body: BodyModel, plan: SequencePlan, t: float) -> list[PersonMesh]:

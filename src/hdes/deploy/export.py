@@ -1,0 +1,190 @@
+"""`hdes export`: ONNX (opset >= 17, named I/O, metadata), OpenVINO IR, INT8 (static QDQ), TensorRT engines."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..data.format import publish
+from .backends import ONNX_METADATA_KEY, _require
+from .metadata import ModelInfo, write_sidecar
+from .processing import preprocess
+
+FORMATS = ("onnx", "openvino", "tensorrt")
+PRECISIONS = ("fp32", "fp16", "bf16", "int8")
+OPSET = 18
+
+
+def _atomic_target(out: Path) -> Path:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=out.suffix)
+    os.close(fd)
+    return Path(tmp)
+
+
+def export_onnx(model: nn.Module, info: ModelInfo, out: Path) -> Path:
+    """Export `model` with a dynamic batch at info.input_hw (height and width dynamic too when it is None)."""
+    import onnx
+
+    model = model.eval().cpu()
+    height, width = info.input_hw or (256, 320)
+    example = torch.rand(2, 3, height, width)  # batch 2: a batch of 1 would be specialised as a constant
+    dims = {0: torch.export.Dim("batch", min=1, max=64)}
+    if info.input_hw is None:
+        dims.update({2: torch.export.Dim("height", min=32, max=2048), 3: torch.export.Dim("width", min=32, max=2048)})
+    dynamic = {"image": dims}
+    tmp = _atomic_target(out)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(model, (example,), str(tmp), input_names=["image"], output_names=["depth", "seg"],
+                              opset_version=OPSET, dynamo=True, dynamic_shapes=dynamic, external_data=False,
+                              verbose=False)
+        proto = onnx.load(str(tmp))
+        for key, value in {ONNX_METADATA_KEY: info.to_json(), "model": info.model,
+                           "input_size": "dynamic" if info.input_hw is None else f"{height}x{width}",
+                           "normalisation": info.normalisation, "max_depth_m": str(info.max_depth_m)}.items():
+            entry = proto.metadata_props.add()
+            entry.key, entry.value = key, value
+        proto.doc_string = f"hdes {info.model}: image (B,3,H,W) RGB/255 -> depth (B,1,h,w) m, seg (B,C,h,w) logits"
+        onnx.save(proto, str(tmp))
+        publish(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out
+
+
+class _FrameReader:
+    """ONNX Runtime calibration data: preprocessed frames from an hdes dataset or a folder of images."""
+
+    def __init__(self, calib: Path, input_hw: tuple[int, int], input_name: str, count: int):
+        from PIL import Image
+
+        calib = Path(calib)
+        if (calib / "rgb").is_dir():
+            paths = sorted((calib / "rgb").glob("*.png"))
+        else:
+            paths = sorted(p for p in calib.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
+        if not paths:
+            raise FileNotFoundError(f"{calib}: no calibration frames (an hdes dataset or a folder of images)")
+        picks = [paths[i] for i in np.linspace(0, len(paths) - 1, min(count, len(paths))).round().astype(int)]
+        self.batches = iter([{input_name: preprocess(np.array(Image.open(p).convert("RGB"))[None], input_hw)}
+                             for p in picks])
+
+    def get_next(self):
+        return next(self.batches, None)
+
+
+def quantize_int8(onnx_path: Path, out: Path, calib: Path, frames: int = 64) -> Path:
+    """Static post-training INT8 (QDQ, per-channel weights) calibrated on real frames."""
+    from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    from .backends import read_onnx_info
+
+    info = read_onnx_info(onnx_path)
+    if info.input_hw is None:
+        raise ValueError("INT8 calibration needs a fixed input size: export with --size HxW")
+    prepared = _atomic_target(out)
+    tmp = _atomic_target(out)
+    try:
+        quant_pre_process(str(onnx_path), str(prepared), skip_symbolic_shape=True)
+        quantize_static(str(prepared), str(tmp), _FrameReader(calib, info.input_hw, "image", frames),
+                        quant_format=QuantFormat.QDQ, per_channel=True, activation_type=QuantType.QUInt8,
+                        weight_type=QuantType.QInt8, calibrate_method=CalibrationMethod.MinMax)
+        import onnx
+
+        proto = onnx.load(str(tmp))
+        del proto.metadata_props[:]
+        for key, value in {ONNX_METADATA_KEY: _with_precision(info, "int8").to_json(), "model": info.model}.items():
+            entry = proto.metadata_props.add()
+            entry.key, entry.value = key, value
+        onnx.save(proto, str(tmp))
+        publish(tmp, out)
+    finally:
+        prepared.unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
+    return out
+
+
+def _with_precision(info: ModelInfo, precision: str) -> ModelInfo:
+    from dataclasses import replace
+
+    return replace(info, precision=precision)
+
+
+def export_openvino(onnx_path: Path, out: Path, precision: str) -> Path:
+    ov = _require("openvino", "openvino", "openvino")
+    from .backends import read_onnx_info
+
+    info = read_onnx_info(onnx_path)
+    model = ov.convert_model(str(onnx_path))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    ov.save_model(model, str(out), compress_to_fp16=precision == "fp16")
+    write_sidecar(out, _with_precision(info, precision))
+    return out
+
+
+def export_tensorrt(onnx_path: Path, out: Path, precision: str, workspace_gb: float = 2.0) -> Path:
+    """Build a serialized engine; INT8 uses the QDQ scales already in `onnx_path` (explicit quantization)."""
+    trt = _require("tensorrt", "tensorrt", "tensorrt")
+    from .backends import read_onnx_info
+
+    info = read_onnx_info(onnx_path)
+    logger = trt.Logger(trt.Logger.WARNING)
+    builder = trt.Builder(logger)
+    network = builder.create_network(0)
+    parser = trt.OnnxParser(network, logger)
+    if not parser.parse(Path(onnx_path).read_bytes()):
+        raise ValueError(f"{onnx_path}: TensorRT cannot parse it: {parser.get_error(0)}")
+    config = builder.create_builder_config()
+    config.set_memory_pool_limit(trt.MemoryPoolType.WORKSPACE, int(workspace_gb * (1 << 30)))
+    if precision in ("fp16", "int8"):
+        config.set_flag(trt.BuilderFlag.FP16)
+    if precision == "int8":
+        config.set_flag(trt.BuilderFlag.INT8)
+    if info.input_hw is None:
+        profile = builder.create_optimization_profile()
+        profile.set_shape("image", (1, 3, 64, 64), (1, 3, 240, 320), (8, 3, 1080, 1920))
+        config.add_optimization_profile(profile)
+    engine = builder.build_serialized_network(network, config)
+    if engine is None:
+        raise ValueError(f"TensorRT failed to build an engine from {onnx_path}")
+    tmp = _atomic_target(out)
+    tmp.write_bytes(bytes(engine))
+    publish(tmp, out)
+    write_sidecar(out, _with_precision(info, precision))
+    return out
+
+
+def export(model: nn.Module, info: ModelInfo, fmt: str, out: Path, *, precision: str = "fp32",
+           calib: Path | None = None, calib_frames: int = 64) -> Path:
+    """Export `model` to `fmt` at `precision`; intermediate ONNX files go to a temp folder."""
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown format {fmt!r}; choose one of: {', '.join(FORMATS)}")
+    if precision not in PRECISIONS:
+        raise ValueError(f"unknown precision {precision!r}; choose one of: {', '.join(PRECISIONS)}")
+    if precision == "int8" and calib is None:
+        raise ValueError("--precision int8 needs --calib DIR (frames of a real dataset to calibrate on)")
+    if fmt == "onnx" and precision in ("fp16", "bf16"):
+        raise ValueError(f"ONNX export is fp32 or int8; {precision} is a runtime choice: use --format openvino "
+                         f"or tensorrt")
+    if fmt == "tensorrt" and precision == "bf16":
+        raise ValueError("TensorRT engines here are fp32, fp16 or int8")
+    out = Path(out)
+    with tempfile.TemporaryDirectory() as tmp:
+        onnx_path = export_onnx(model, info, out if fmt == "onnx" and precision == "fp32" else Path(tmp) / "m.onnx")
+        if precision == "int8":
+            onnx_path = quantize_int8(onnx_path, out if fmt == "onnx" else Path(tmp) / "m.int8.onnx", calib,
+                                      calib_frames)
+        if fmt == "openvino":
+            return export_openvino(onnx_path, out, precision)
+        if fmt == "tensorrt":
+            return export_tensorrt(onnx_path, out, precision)
+    return out

@@ -1,0 +1,53 @@
+"""Pre- and post-processing shared by every backend: frames in, frame-sized predictions out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+PERSON_CLASS = 1
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """One frame's result at the frame's own resolution."""
+
+    depth_m: np.ndarray  # (H, W) float32 metres, clamped to [0, max_depth_m]
+    person_prob: np.ndarray  # (H, W) float32 in [0, 1]
+    person_mask: np.ndarray  # (H, W) bool, person_prob > 0.5
+
+
+def as_batch(frames: np.ndarray | list[np.ndarray]) -> np.ndarray:
+    """(H, W, 3) uint8, a list of them, or (B, H, W, 3) uint8 -> (B, H, W, 3) uint8."""
+    batch = np.stack(frames) if isinstance(frames, list) else np.asarray(frames)
+    if batch.ndim == 3:
+        batch = batch[None]
+    if batch.ndim != 4 or batch.shape[-1] != 3:
+        raise ValueError(f"expected RGB frames (H, W, 3) or (B, H, W, 3), got shape {batch.shape}")
+    if batch.dtype != np.uint8:
+        raise ValueError(f"expected uint8 RGB frames, got {batch.dtype}")
+    return batch
+
+
+def preprocess(batch: np.ndarray, input_hw: tuple[int, int] | None) -> np.ndarray:
+    """(B, H, W, 3) uint8 -> (B, 3, h, w) float32 in [0, 1], resized (bilinear) to input_hw if given."""
+    x = torch.from_numpy(batch).permute(0, 3, 1, 2).float().div_(255.0)
+    if input_hw is not None and tuple(x.shape[-2:]) != tuple(input_hw):
+        x = F.interpolate(x, size=tuple(input_hw), mode="bilinear", align_corners=False, antialias=True)
+    return np.ascontiguousarray(x.numpy())
+
+
+def postprocess(depth: np.ndarray, seg: np.ndarray, frame_hw: tuple[int, int], max_depth_m: float
+                ) -> list[Prediction]:
+    """Model outputs depth (B, 1, h, w) m and seg logits (B, C, h, w) -> per-frame Predictions at frame_hw."""
+    d = torch.from_numpy(np.asarray(depth, np.float32))
+    s = torch.from_numpy(np.asarray(seg, np.float32))
+    if tuple(d.shape[-2:]) != tuple(frame_hw):
+        d = F.interpolate(d, size=frame_hw, mode="bilinear", align_corners=False)
+        s = F.interpolate(s, size=frame_hw, mode="bilinear", align_corners=False)
+    prob = torch.softmax(s, dim=1)[:, PERSON_CLASS]
+    d = d[:, 0].clamp_(0.0, max_depth_m)
+    return [Prediction(d[i].numpy(), prob[i].numpy(), prob[i].numpy() > 0.5) for i in range(len(d))]

@@ -1,0 +1,1 @@
+"""From depth and person masks to people: instances, distances, bearings, warnings; the run pipeline."""

@@ -1,0 +1,110 @@
+"""Export and the Predictor: every backend on this machine against PyTorch on the same frames."""
+
+import numpy as np
+import pytest
+import torch
+
+from hdes.cli import main
+from hdes.deploy.backends import BackendUnavailable, model_info, open_backend
+from hdes.deploy.export import export
+from hdes.deploy.predictor import Predictor
+from hdes.models import build
+
+SIZE = (96, 128)
+
+
+@pytest.fixture(scope="module")
+def model():
+    torch.manual_seed(0)
+    net = build("hdesnet", width_mult=0.5)
+    net.train()
+    with torch.no_grad():  # give BatchNorm realistic running statistics
+        for _ in range(5):
+            net(torch.rand(4, 3, *SIZE))
+    return net.eval()
+
+
+@pytest.fixture(scope="module")
+def frames():
+    rng = np.random.default_rng(0)
+    base = (rng.random((2, 120, 160, 3)) * 255).astype(np.uint8)
+    base[:, 40:100, 60:90] = 200  # a bright block
+    return base
+
+
+@pytest.fixture(scope="module")
+def exported(model, tmp_path_factory):
+    out = tmp_path_factory.mktemp("export")
+    info = model_info(model, "hdesnet", {"width_mult": 0.5}, SIZE)
+    return {
+        "onnx": export(model, info, "onnx", out / "m.onnx"),
+        "openvino": export(model, info, "openvino", out / "m.xml"),
+        "dynamic": export(model, model_info(model, "hdesnet", {"width_mult": 0.5}, None), "onnx", out / "d.onnx"),
+    }
+
+
+def test_onnx_has_named_io_opset_and_metadata(exported):
+    import onnx
+
+    proto = onnx.load(str(exported["onnx"]))
+    assert [i.name for i in proto.graph.input] == ["image"]
+    assert [o.name for o in proto.graph.output] == ["depth", "seg"]
+    assert max(o.version for o in proto.opset_import if o.domain in ("", "ai.onnx")) >= 17
+    meta = {p.key: p.value for p in proto.metadata_props}
+    assert meta["model"] == "hdesnet" and meta["input_size"] == "96x128" and "max_depth_m" in meta
+    assert "rgb / 255" in meta["normalisation"]
+
+
+@pytest.mark.parametrize("backend, key", [("onnxruntime", "onnx"), ("openvino", "openvino")])
+def test_fp32_parity_with_torch(model, frames, exported, backend, key):
+    reference = Predictor(model, input_hw=SIZE).predict(list(frames))  # like-for-like: the export's input size
+    results = Predictor(exported[key], backend=backend).predict(list(frames))
+    for ref, out in zip(reference, results):
+        assert out.depth_m.shape == (120, 160) and out.person_mask.dtype == bool
+        assert np.abs(ref.depth_m - out.depth_m).max() < 1e-3
+        assert np.abs(ref.person_prob - out.person_prob).max() < 1e-3
+
+
+def test_dynamic_onnx_takes_any_size_and_batch(model, exported):
+    backend = open_backend(exported["dynamic"], "onnxruntime")
+    for shape in [(1, 3, 64, 96), (3, 3, 120, 160)]:
+        x = np.random.default_rng(1).random(shape, dtype=np.float32)
+        depth, seg = backend.run(x)
+        with torch.no_grad():
+            ref = model(torch.from_numpy(x))
+        assert depth.shape == tuple(ref["depth"].shape)
+        assert np.abs(depth - ref["depth"].numpy()).max() < 1e-3
+
+
+def test_single_frame_and_batch_api(model, frames):
+    predictor = Predictor(model)
+    one = predictor.predict(frames[0])
+    many = predictor.predict(frames)
+    assert one.depth_m.shape == (120, 160) and len(many) == 2
+    assert np.allclose(one.depth_m, many[0].depth_m, atol=1e-5)
+    with pytest.raises(ValueError, match="uint8"):
+        predictor.predict(frames[0].astype(np.float32))
+
+
+def test_missing_backend_package_is_one_line(monkeypatch, exported):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def fake_import(name, *args, **kwargs):
+        if name == "onnxruntime":
+            raise ImportError("no")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", fake_import)
+    with pytest.raises(BackendUnavailable, match="pip install onnxruntime"):
+        open_backend(exported["onnx"], "onnxruntime")
+    if not torch.cuda.is_available():
+        with pytest.raises(BackendUnavailable):
+            open_backend(exported["onnx"], "tensorrt")
+
+
+def test_export_cli_errors(tmp_path, capsys):
+    assert main(["export", "--ckpt", str(tmp_path / "none.pt"), "--format", "onnx", "--out",
+                 str(tmp_path / "m.onnx")]) == 2
+    assert "no such checkpoint" in capsys.readouterr().err
