@@ -23,10 +23,12 @@ class Predictor:
     back to each frame's size, the same way for every backend.
     """
 
-    def __init__(self, path_or_model, backend: str = "torch", device: str = "cpu", threads: int | None = None,
+    def __init__(self, path_or_model=None, backend: str = "torch", device: str = "cpu", threads: int | None = None,
                  input_hw: tuple[int, int] | None = None):
-        """input_hw overrides the model's input size (torch and dynamic exports accept any size)."""
-        self.backend = open_backend(path_or_model, backend, device, threads)
+        """path_or_model: a model file or module (default: the shipped weights); input_hw overrides the
+        model's input size (torch and dynamic exports accept any size)."""
+        self.backend = open_backend(default_model_path() if path_or_model is None else path_or_model, backend,
+                                    device, threads)
         self.info = replace(self.backend.info, input_hw=input_hw) if input_hw else self.backend.info
 
     @property
@@ -40,6 +42,16 @@ class Predictor:
         depth, seg = self.backend.run(preprocess(batch, self.input_hw))
         results = postprocess(depth, seg, batch.shape[1:3], self.info.max_depth_m)
         return results[0] if single else results
+
+    def people(self, frame: np.ndarray, *, intrinsics: tuple[float, float, float, float] | None = None,
+               hfov_deg: float | None = None, warn_distance_m: float | None = None):
+        """The people in one (H, W, 3) uint8 frame, nearest first (`hdes.perception.people.Person`)."""
+        from ..perception.people import find_people, intrinsics_for
+
+        prediction = self.predict(frame)
+        camera = intrinsics_for(frame.shape[1], frame.shape[0], intrinsics=intrinsics, hfov_deg=hfov_deg)
+        people, _ = find_people(prediction.depth_m, prediction.person_mask, camera, warn_distance_m=warn_distance_m)
+        return people
 
 
 def default_model_path() -> Path:
