@@ -108,3 +108,52 @@ def test_export_cli_errors(tmp_path, capsys):
     assert main(["export", "--ckpt", str(tmp_path / "none.pt"), "--format", "onnx", "--out",
                  str(tmp_path / "m.onnx")]) == 2
     assert "no such checkpoint" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def shipped_frames(tmp_path_factory):
+    """Synthetic CAD-60-like frames (the shipped model's domain) and a calibration set."""
+    from hdes.data.format import frame_paths, read_index, read_rgb
+    from hdes.data.synth.generator import SynthConfig, generate
+
+    root = tmp_path_factory.mktemp("shipped")
+    generate(SynthConfig(frames=24, seed=4242, sequence_length=6), root / "data", progress=False)
+    frames = [read_rgb(frame_paths(root / "data", r.frame)["rgb"]) for r in read_index(root / "data")]
+    return root, frames
+
+
+def _agreement(reference, results):
+    """(share of pixels whose depths agree within 1.25x, share of pixels with the same person label)."""
+    ratio = np.concatenate([np.maximum(a.depth_m / np.maximum(b.depth_m, 1e-6),
+                                       b.depth_m / np.maximum(a.depth_m, 1e-6)).ravel()
+                            for a, b in zip(reference, results)])
+    masks = np.mean([np.mean(a.person_mask == b.person_mask) for a, b in zip(reference, results)])
+    return float(np.mean(ratio < 1.25)), float(masks)
+
+
+# Thresholds measured on the shipped weights over these 24 frames (docs/BENCHMARKS.md, "Parity"):
+# bf16 keeps an 8-bit mantissa, so depth agreement stays near 1 and masks flip only on their edges;
+# INT8 (QDQ, per-channel, MinMax calibration on 24 frames) moves more pixels. The bounds leave
+# margin below the measured values so that another CPU's rounding does not fail them.
+REDUCED_PRECISION_BOUNDS = {"openvino-bf16": (0.995, 0.99), "onnxruntime-int8": (0.98, 0.97),
+                            "openvino-int8": (0.98, 0.97)}
+
+
+@pytest.mark.parametrize("spec", list(REDUCED_PRECISION_BOUNDS))
+def test_reduced_precision_agreement_on_the_shipped_model(shipped_frames, spec):
+    from hdes.deploy.predictor import default_model_path
+    from hdes.engine.checkpoint import model_from_checkpoint
+
+    root, frames = shipped_frames
+    model, checkpoint = model_from_checkpoint(default_model_path())
+    size = tuple(checkpoint["config"]["resize"])
+    info = model_info(model, "hdesnet", checkpoint["config"]["model_options"], size)
+    backend, precision = {"openvino-bf16": ("openvino", "bf16"), "onnxruntime-int8": ("onnxruntime", "int8"),
+                          "openvino-int8": ("openvino", "int8")}[spec]
+    path = export(model, info, "onnx" if backend == "onnxruntime" else "openvino",
+                  root / f"m-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}", precision=precision,
+                  calib=root / "data")
+    reference = Predictor(default_model_path()).predict(frames)
+    depth_agreement, mask_agreement = _agreement(reference, Predictor(path, backend=backend).predict(frames))
+    min_depth, min_mask = REDUCED_PRECISION_BOUNDS[spec]
+    assert depth_agreement >= min_depth and mask_agreement >= min_mask, (depth_agreement, mask_agreement)

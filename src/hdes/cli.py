@@ -180,7 +180,7 @@ def _bench_speed(args: argparse.Namespace) -> int:
         models += [label for columns in PAPER_TABLES.values() for _, label in columns]
     models = list(dict.fromkeys(models)) or ["hdesnet", "fastdepth"]
     report = run_speed_benchmark(models, args.backends.split(","), [parse_size(s) for s in args.sizes.split(",")],
-                                 threads=args.threads, rounds=args.rounds, block_s=args.block_s)
+                                 threads=args.threads, rounds=args.rounds, block_s=args.block_s, device=args.device)
     write_report(report, args.json, args.markdown)
     print(markdown_report(report))
     return 0
@@ -323,6 +323,8 @@ def _add_deploy_commands(commands) -> None:
                             "(default: %(default)s)")
     speed.add_argument("--sizes", default="240x320", help="HxW, comma-separated (default: %(default)s)")
     speed.add_argument("--threads", type=int, default=2, help="default: %(default)s")
+    speed.add_argument("--device", default="cpu", help="device of the torch backend: cpu or cuda (default: "
+                                                       "%(default)s)")
     speed.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default: %(default)s)")
     speed.add_argument("--block-s", type=float, default=0.3, help="seconds per block (default: %(default)s)")
     speed.add_argument("--json", type=Path, help="write the raw results")
@@ -390,7 +392,7 @@ def _add_train_commands(commands) -> None:
                                          "δ2, δ3, mIoU, errors on person pixels and per-person distance errors.")
     ev.add_argument("--ckpt", type=Path, required=True, help="a checkpoint, or a run folder (its best.pt)")
     ev.add_argument("--data", type=Path, required=True)
-    ev.add_argument("--split", default="test", help="default: %(default)s")
+    ev.add_argument("--split", default="test", help="train, test or all (default: %(default)s)")
     ev.add_argument("--json", type=Path, help="also write the metrics as JSON")
     ev.add_argument("--figures", type=Path, help="write qualitative panels (like the paper's Fig. 5) here")
     ev.add_argument("--batch-size", type=int, default=8)

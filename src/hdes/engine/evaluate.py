@@ -130,7 +130,8 @@ def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Pat
     config = TrainConfig.from_dict(checkpoint["config"])
     runtime = Runtime(resolve_device(device))
     model = model.to(runtime.device)
-    dataset = RGBDPersonDataset(data, split, transform=Transform(TransformConfig(False, resize or config.resize)))
+    dataset = RGBDPersonDataset(data, None if split == "all" else split,
+                                transform=Transform(TransformConfig(False, resize or config.resize)))
     if len(dataset) == 0:
         raise ValueError(f"{data}: split {split!r} has no frames")
     loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=workers)
