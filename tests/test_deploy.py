@@ -135,8 +135,8 @@ def _agreement(reference, results):
 # bf16 keeps an 8-bit mantissa, so depth agreement stays near 1 and masks flip only on their edges;
 # INT8 (QDQ, per-channel, MinMax calibration on 24 frames) moves more pixels. The bounds leave
 # margin below the measured values so that another CPU's rounding does not fail them.
-REDUCED_PRECISION_BOUNDS = {"openvino-bf16": (0.995, 0.99), "onnxruntime-int8": (0.98, 0.97),
-                            "openvino-int8": (0.98, 0.97)}
+REDUCED_PRECISION_BOUNDS = {"openvino-bf16": (0.998, 0.995), "onnxruntime-int8": (0.99, 0.99),
+                            "openvino-int8": (0.99, 0.99)}
 
 
 @pytest.mark.parametrize("spec", list(REDUCED_PRECISION_BOUNDS))

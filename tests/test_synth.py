@@ -97,3 +97,14 @@ def test_killed_run_resumes_to_the_same_dataset(tmp_path):
     a, b = tree_bytes(reference), tree_bytes(resumed)
     a.pop("dataset.json"), b.pop("dataset.json")
     assert a == b  # stale temp files of the killed frame are gone too
+
+
+def test_folder_from_before_an_option_existed_is_accepted(tmp_path):
+    import json
+
+    out = tmp_path / "old"
+    generate(SynthConfig(frames=1, **SMALL), out, progress=False)
+    meta = json.loads((out / "dataset.json").read_text())
+    del meta["synthetic"]["scenario"]  # written by a version without the option
+    (out / "dataset.json").write_text(json.dumps(meta))
+    assert generate(SynthConfig(frames=2, **SMALL), out, progress=False) == 1

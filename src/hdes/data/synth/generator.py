@@ -254,7 +254,9 @@ def _check_meta(root: Path, config: SynthConfig) -> None:
     path = root / "dataset.json"
     if path.exists():
         existing = json.loads(path.read_text())
-        if existing.get("synthetic") != meta["synthetic"]:
+        # options added to SynthConfig later are absent from older folders: they meant the default
+        recorded = {**SynthConfig().identity(), **existing.get("synthetic", {})}
+        if recorded != meta["synthetic"]:
             raise ValueError(f"{path}: this folder holds frames generated with other options "
                              f"({existing.get('synthetic')}); use another --out or the same options")
         return
