@@ -12,23 +12,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
 
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.data.synth.presets import PRESETS
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
+from hdes.deploy.benchmark import cpu_name
 
 
 def main() -> None:

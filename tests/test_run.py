@@ -1,7 +1,6 @@
 """`hdes run` and `hdes demo`: people from depth + masks, the pipeline, outputs and failures."""
 
 import json
-from pathlib import Path
 
 import cv2
 import numpy as np

@@ -6,7 +6,7 @@
     >>> model = models.build("hdesnet", aspp="original")
 """
 
-from . import hdesnet  # noqa: I001  (registers hdesnet first, then the baselines)
+from . import hdesnet  # noqa: F401,I001  (registers hdesnet first, then the baselines)
 from . import baselines  # noqa: F401
 from .aspp import ASPP_PRESETS, ASPPConfig
 from .backbones import BACKBONES

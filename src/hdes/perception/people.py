@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from ..data.format import Intrinsics
+from ..data.people import measure_people
 
 #: default camera when none is given: the shipped model's (CAD-60 Kinect v1, f = 259 px at 320 wide)
 DEFAULT_FOCAL_AT_320_PX = 259.0
@@ -63,7 +64,7 @@ def split_instances(mask: np.ndarray, depth_m: np.ndarray, *, depth_jump_m: floa
     count, labels = cv2.connectedComponents((mask & ~cut).astype(np.uint8), connectivity=4)
     sizes = np.bincount(labels.ravel(), minlength=count)
     sizes[0] = 0
-    order = [i for i in np.argsort(-sizes) if sizes[i] >= min_pixels]
+    order = [i for i in np.argsort(-sizes) if sizes[i] >= min_pixels][:254]  # ids stay below 255 (ignore)
     remap = np.zeros(count, np.int32)
     remap[order] = np.arange(1, len(order) + 1)
     instances = remap[labels]
@@ -84,23 +85,15 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
 
     depth_m (H, W) metres (0 = unknown); person_mask (H, W) bool.
     """
-    k = intrinsics
     instances = split_instances(person_mask, depth_m, depth_jump_m=depth_jump_m, min_pixels=min_pixels)
     measured = []
-    for original in range(1, int(instances.max()) + 1):
-        rows, cols = np.nonzero((instances == original) & (depth_m > 0))
-        if len(rows) == 0:
-            continue
-        z = depth_m[rows, cols].astype(np.float64)
-        centroid = (float(((cols - k.cx) * z / k.fx).mean()), float(((rows - k.cy) * z / k.fy).mean()),
-                    float(z.mean()))
-        nearest = float(np.percentile(z, 5))
-        all_rows, all_cols = np.nonzero(instances == original)
-        measured.append((original, dict(
-            distance_m=float(np.median(z)), nearest_m=nearest, centroid_m=centroid,
-            bearing_deg=math.degrees(math.atan2(centroid[0], centroid[2])),
-            bbox=(int(all_cols.min()), int(all_rows.min()), int(all_cols.max()) + 1, int(all_rows.max()) + 1),
-            pixels=int(len(all_rows)), too_close=warn_distance_m is not None and nearest < warn_distance_m)))
+    for record in measure_people(depth_m, instances, intrinsics):
+        nearest = float(np.percentile(depth_m[(instances == record.id) & (depth_m > 0)], 5))
+        x, _, z = record.centroid_m
+        measured.append((record.id, dict(
+            distance_m=record.distance_m, nearest_m=nearest, centroid_m=record.centroid_m,
+            bearing_deg=math.degrees(math.atan2(x, z)), bbox=record.bbox, pixels=record.pixels,
+            too_close=warn_distance_m is not None and nearest < warn_distance_m)))
     measured.sort(key=lambda item: item[1]["distance_m"])
     remap = np.zeros(int(instances.max()) + 1, np.int32)
     people = []
