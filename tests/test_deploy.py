@@ -157,3 +157,17 @@ def test_reduced_precision_agreement_on_the_shipped_model(shipped_frames, spec):
     depth_agreement, mask_agreement = _agreement(reference, Predictor(path, backend=backend).predict(frames))
     min_depth, min_mask = REDUCED_PRECISION_BOUNDS[spec]
     assert depth_agreement >= min_depth and mask_agreement >= min_mask, (depth_agreement, mask_agreement)
+
+
+def test_bench_speed_runs_and_writes_tables(tmp_path, capsys):
+    import json
+
+    assert main(["bench", "speed", "--models", "hdesnet,fastdepth", "--backends", "torch,onnxruntime",
+                 "--sizes", "64x64", "--rounds", "1", "--block-s", "0.01", "--json", str(tmp_path / "s.json"),
+                 "--markdown", str(tmp_path / "s.md")]) == 0
+    report = json.loads((tmp_path / "s.json").read_text())
+    assert report["machine"]["threads"] == 2 and len(report["results"]) == 4
+    assert all(r["fps"] > 0 and r["p90_ms"] >= r["median_ms"] for r in report["results"])
+    text = (tmp_path / "s.md").read_text()
+    assert "HDES-Net FPS / FastDepth FPS" in text and "Table 7: baselines" in text
+    assert main(["bench", "speed", "--models", "nope"]) == 2
