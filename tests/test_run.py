@@ -55,9 +55,10 @@ def demo_run(tmp_path_factory):
 def test_demo_distances_match_ground_truth(demo_run):
     out, summary, score = demo_run
     assert summary.frames == 20
-    # tolerance measured on the shipped weights: see docs/MODEL_CARD.md
-    assert score.matched >= 15
-    assert score.median_rel < 0.20
+    # measured on the shipped weights (docs/MODEL_CARD.md): 29 of 38 person-frames matched, median
+    # relative distance error 7.9 %; the bounds leave margin for another CPU's rounding
+    assert score.matched >= 20
+    assert score.median_rel < 0.15
 
 
 def test_demo_outputs_are_readable(demo_run):
