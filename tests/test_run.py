@@ -42,6 +42,8 @@ def test_people_split_where_depth_jumps_and_nearest_first():
     assert (instances[mask] > 0).all()  # cut pixels are given back to a person
     k = intrinsics_for(80, 60, hfov_deg=90.0)
     assert k.fx == pytest.approx(40.0)
+    assert intrinsics_for(640, 480, camera="cad120").fx == pytest.approx(525.0)
+    assert intrinsics_for(256, 212, camera="epfl").fx == pytest.approx(182.5)
     assert people[0].bearing_deg < 0  # left of the optical axis
 
 

@@ -200,7 +200,7 @@ def _run(args: argparse.Namespace) -> int:
     intrinsics = tuple(_floats(args.intrinsics, 4, "--intrinsics")) if args.intrinsics else None
     predictor = _open_predictor(args.model, args.backend, args.device, args.threads)
     config = RunConfig(out=args.out, warn_distance_m=args.warn_distance, intrinsics=intrinsics, hfov_deg=args.hfov,
-                       show=args.show, json_stdout=args.json, max_frames=args.max_frames)
+                       camera=args.camera, show=args.show, json_stdout=args.json, max_frames=args.max_frames)
     summary = run(args.source, predictor, config)
     report = (f"{summary.frames} frames, {summary.fps:.1f} FPS end to end, model + people "
               f"{summary.model_fps:.1f} FPS (median), {summary.skipped} unreadable, {summary.dropped} dropped")
@@ -276,8 +276,10 @@ def _add_run_commands(commands) -> None:
     r.add_argument("--show", action="store_true", help="show the annotated frames in a window")
     r.add_argument("--json", action="store_true", help="print each frame's JSON line to stdout")
     r.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels of the source frames")
-    r.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics; "
-                                              "default: a Kinect-like 63 degrees)")
+    r.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics)")
+    r.add_argument("--camera", default="cad60", choices=["cad60", "cad120", "epfl"],
+                   help="camera preset used when neither --intrinsics nor --hfov is given: its focal length "
+                        "scaled to the frame width (default: %(default)s, Kinect v1, 63 degrees)")
     r.add_argument("--warn-distance", type=float, metavar="M", help="flag people nearer than M metres")
     r.add_argument("--max-frames", type=int, help="stop after this many frames")
     r.set_defaults(handler=_run)

@@ -11,8 +11,9 @@ import numpy as np
 from ..data.format import Intrinsics
 from ..data.people import measure_people
 
-#: default camera when none is given: the shipped model's (CAD-60 Kinect v1, f = 259 px at 320 wide)
-DEFAULT_FOCAL_AT_320_PX = 259.0
+#: camera presets: focal length (px) at a reference width, principal point at the centre
+CAMERAS = {"cad60": (259.0, 320), "cad120": (525.0, 640), "epfl": (365.0, 512)}
+DEFAULT_CAMERA = "cad60"  # the shipped model's camera (Kinect v1)
 
 
 @dataclass(frozen=True)
@@ -38,8 +39,8 @@ class Person:
 
 
 def intrinsics_for(width: int, height: int, *, intrinsics: tuple[float, float, float, float] | None = None,
-                   hfov_deg: float | None = None) -> Intrinsics:
-    """Explicit fx, fy, cx, cy; or a horizontal field of view; or the default Kinect-like camera."""
+                   hfov_deg: float | None = None, camera: str = DEFAULT_CAMERA) -> Intrinsics:
+    """Explicit fx, fy, cx, cy; or a horizontal field of view; or a camera preset scaled to the width."""
     if intrinsics is not None:
         return Intrinsics(*intrinsics)
     if hfov_deg is not None:
@@ -47,7 +48,10 @@ def intrinsics_for(width: int, height: int, *, intrinsics: tuple[float, float, f
             raise ValueError(f"--hfov {hfov_deg} is not a field of view in degrees")
         f = width / 2 / math.tan(math.radians(hfov_deg) / 2)
     else:
-        f = DEFAULT_FOCAL_AT_320_PX * width / 320
+        if camera not in CAMERAS:
+            raise ValueError(f"unknown camera {camera!r}; choose one of: {', '.join(CAMERAS)}")
+        focal, at_width = CAMERAS[camera]
+        f = focal * width / at_width
     return Intrinsics(f, f, (width - 1) / 2, (height - 1) / 2)
 
 

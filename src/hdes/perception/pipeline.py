@@ -32,6 +32,7 @@ class RunConfig:
     warn_distance_m: float | None = None
     intrinsics: tuple[float, float, float, float] | None = None
     hfov_deg: float | None = None
+    camera: str = "cad60"  # intrinsics preset when neither intrinsics nor hfov_deg is given
     show: bool = False
     json_stdout: bool = False
     max_frames: int | None = None
@@ -186,7 +187,8 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig()) -> R
             prediction = predictor.predict(item.rgb)
             if intrinsics is None:
                 h, w = item.rgb.shape[:2]
-                intrinsics = intrinsics_for(w, h, intrinsics=config.intrinsics, hfov_deg=config.hfov_deg)
+                intrinsics = intrinsics_for(w, h, intrinsics=config.intrinsics, hfov_deg=config.hfov_deg,
+                                            camera=config.camera)
             people, instances = find_people(prediction.depth_m, prediction.person_mask, intrinsics,
                                             warn_distance_m=config.warn_distance_m)
             latency = (time.perf_counter() - tick) * 1000
