@@ -15,11 +15,10 @@ import tempfile
 from pathlib import Path
 
 from hdes.data.synth.generator import SynthConfig, generate
-from hdes.deploy.backends import model_info
 from hdes.deploy.benchmark import BACKEND_SPECS, cpu_name
-from hdes.deploy.export import export
+from hdes.deploy.export import export_checkpoint
 from hdes.deploy.predictor import Predictor, default_model_path
-from hdes.engine.checkpoint import model_from_checkpoint
+from hdes.engine.checkpoint import load_checkpoint
 from hdes.perception.demo import write_clip_video
 from hdes.perception.pipeline import RunConfig, run
 
@@ -31,10 +30,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    model, checkpoint = model_from_checkpoint(default_model_path())
-    config = checkpoint["config"]
+    config = load_checkpoint(default_model_path())["config"]
     size = tuple(config["resize"]) if config.get("resize") else (240, 320)
-    info = model_info(model, config["model"], config["model_options"], size)
     results = {"cpu": cpu_name(), "threads": args.threads, "model_input": f"{size[0]}x{size[1]}", "runs": []}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -48,9 +45,9 @@ def main() -> None:
             if backend == "torch":
                 path = default_model_path()
             else:
-                path = export(model, info, "onnx" if backend == "onnxruntime" else "openvino",
-                              tmp / f"m-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}", precision=precision,
-                              calib=tmp / "cad60")
+                path = export_checkpoint(default_model_path(), "onnx" if backend == "onnxruntime" else "openvino",
+                                         tmp / f"m-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}",
+                                         precision=precision, input_hw=size, calib=tmp / "cad60")
             predictor = Predictor(path, backend=backend, threads=args.threads)
             for label, clip in clips.items():
                 summary = run(str(clip), predictor, RunConfig(out=tmp / f"out-{spec}-{label}"))

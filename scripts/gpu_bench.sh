@@ -24,16 +24,11 @@ from pathlib import Path
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.data.format import read_index, read_rgb, frame_paths
 from hdes.deploy.predictor import Predictor, default_model_path
-from hdes.deploy.backends import model_info
-from hdes.deploy.export import export
-from hdes.engine.checkpoint import model_from_checkpoint
+from hdes.deploy.export import export_checkpoint
 tmp = Path(tempfile.mkdtemp())
 generate(SynthConfig(preset="cad60", frames=32, seed=7000), tmp / "data", progress=False)
 frames = [read_rgb(frame_paths(tmp / "data", r.frame)["rgb"]) for r in read_index(tmp / "data")]
-model, ckpt = model_from_checkpoint(default_model_path())
-size = tuple(ckpt["config"].get("resize") or (240, 320))
-info = model_info(model, "hdesnet", ckpt["config"]["model_options"], size)
-engine = export(model, info, "tensorrt", tmp / "hdesnet.engine", precision="fp16")
+engine = export_checkpoint(default_model_path(), "tensorrt", tmp / "hdesnet.engine", precision="fp16")
 ref = Predictor(default_model_path(), device="cuda").predict(frames)
 out = Predictor(engine, backend="tensorrt", device="cuda").predict(frames)
 ratio = np.concatenate([np.maximum(a.depth_m / np.maximum(b.depth_m, 1e-6), b.depth_m / np.maximum(a.depth_m, 1e-6)).ravel()

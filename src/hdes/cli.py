@@ -152,22 +152,11 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from .deploy.backends import model_info
-    from .deploy.export import export
-    from .engine.checkpoint import model_from_checkpoint
-    from .engine.config import TrainConfig
+    from .deploy.export import export_checkpoint
 
-    model, checkpoint = model_from_checkpoint(args.ckpt)
-    config = TrainConfig.from_dict(checkpoint["config"])
-    if args.dynamic and args.size:
-        raise ValueError("give --size HxW or --dynamic, not both")
-    input_hw = None if args.dynamic else (_size(args.size) or config.resize)
-    if input_hw is None and not args.dynamic:
-        raise ValueError(f"{args.ckpt} was trained at native size: give --size HxW (e.g. 240x320) or --dynamic")
-    info = model_info(model, config.model, config.model_options, input_hw, config.max_depth_m, args.precision)
-    out = export(model, info, args.format, args.out, precision=args.precision, calib=args.calib,
-                 calib_frames=args.calib_frames)
-    print(f"{out}: {args.format} {args.precision}, input {'dynamic' if input_hw is None else '%dx%d' % input_hw}")
+    out = export_checkpoint(args.ckpt, args.format, args.out, precision=args.precision, input_hw=_size(args.size),
+                            dynamic=args.dynamic, calib=args.calib, calib_frames=args.calib_frames)
+    print(f"{out}: {args.format} {args.precision}")
     return 0
 
 

@@ -91,7 +91,7 @@ def publish(tmp: str | Path, path: Path) -> None:
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, path)  # noqa: the one rename, after chmod
+    os.replace(tmp, path)
 
 
 def _atomic(path: Path, write) -> None:

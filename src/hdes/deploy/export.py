@@ -188,3 +188,22 @@ def export(model: nn.Module, info: ModelInfo, fmt: str, out: Path, *, precision:
         if fmt == "tensorrt":
             return export_tensorrt(onnx_path, out, precision)
     return out
+
+
+def export_checkpoint(ckpt: Path, fmt: str, out: Path, *, precision: str = "fp32",
+                      input_hw: tuple[int, int] | None = None, dynamic: bool = False, calib: Path | None = None,
+                      calib_frames: int = 64) -> Path:
+    """Export a checkpoint (or .safetensors weights) at `input_hw`, else at the run's training size."""
+    from ..engine.checkpoint import model_from_checkpoint
+    from ..engine.config import TrainConfig
+    from .backends import model_info
+
+    model, checkpoint = model_from_checkpoint(ckpt)
+    config = TrainConfig.from_dict(checkpoint["config"])
+    if dynamic and input_hw:
+        raise ValueError("give --size HxW or --dynamic, not both")
+    size = None if dynamic else (input_hw or config.resize)
+    if size is None and not dynamic:
+        raise ValueError(f"{ckpt} was trained at native size: give --size HxW (e.g. 240x320) or --dynamic")
+    info = model_info(model, config.model, config.model_options, size, config.max_depth_m, precision)
+    return export(model, info, fmt, out, precision=precision, calib=calib, calib_frames=calib_frames)

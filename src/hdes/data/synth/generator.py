@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +53,7 @@ class SynthConfig:
     def resolved_preset(self) -> SynthPreset:
         preset = get_preset(self.preset).at_size(self.width, self.height)
         if self.sequence_length:
-            preset = SynthPreset(**{**asdict(preset), "sensor": preset.sensor, "sequence_length": self.sequence_length})
+            preset = replace(preset, sequence_length=self.sequence_length)
         return preset
 
     def identity(self) -> dict:
