@@ -6,7 +6,7 @@ For a CAD-60-like and an EPFL-like synthetic set (generated once, reused), train
 its ablations (w/o ASPP, w/o fusion, original vs optimized ASPP), its backbone variants and
 the five baselines with the dataset's recipe (CAD: SGD, EPFL: Adam; shared/paper/README.md
 item 10) cut to `--epochs` epochs on `--frames` frames at `--size`, then evaluates each on the
-test split. Every run is resumable: rerun the same command after a kill and it continues.
+test split with its last checkpoint. Every run is resumable: rerun the same command after a kill and it continues.
 Writes docs/PAPER_TABLES.md (Tables 2, 3, 4 and the baseline comparison, plus backbones) and
 docs/accuracy_vs_fps.png (like Fig. 4; FPS from docs/speed_240x320.json when present).
 """
@@ -66,7 +66,8 @@ def run_one(data: Path, run: Path, label: str, recipe_name: str, args) -> dict:
         start = time.perf_counter()
         train(config)
         (run / "train_seconds.txt").write_text(f"{time.perf_counter() - start:.0f}\n")
-    run_evaluation(run / "best.pt", data, json_out=results_file, workers=args.workers, device=args.device)
+    # the last epoch, not the best: runs validate on the test split, so "best" would be chosen on it
+    run_evaluation(run / "last.pt", data, json_out=results_file, workers=args.workers, device=args.device)
     return json.loads(results_file.read_text())
 
 
@@ -136,13 +137,15 @@ def main() -> None:
     results: dict[str, dict[str, dict]] = {}
     for dataset, (preset, recipe_name) in DATASETS.items():
         data = args.work / "data" / preset
-        generate(SynthConfig(preset=preset, frames=args.frames, seed=args.seed + 1000), data, workers=args.workers)
+        # short sequences: more rooms and people in the test split's 10 %
+        generate(SynthConfig(preset=preset, frames=args.frames, seed=args.seed + 1000, sequence_length=5), data,
+                 workers=args.workers)
         results[dataset] = {}
         for label in labels:
             print(f"== {dataset}: {label}", flush=True)
             results[dataset][label] = run_one(data, args.work / preset / label, label, recipe_name, args)
     device = torch.cuda.get_device_name() if torch.cuda.is_available() and args.device != "cpu" else "CPU"
-    header = (f"Budget: {args.frames} synthetic frames per dataset (9:1 split by sequence), {args.epochs} epochs, "
+    header = (f"Budget: {args.frames} synthetic frames per dataset (5-frame sequences, 9:1 split by sequence), {args.epochs} epochs, "
               f"batch {args.batch_size}, input {args.size[0]}x{args.size[1]}, seed {args.seed}, trained on {device}. "
               f"Reproduce: `python benchmarks/paper_tables.py --frames {args.frames} --epochs {args.epochs}`.\n\n")
     (args.out / "PAPER_TABLES.md").write_text("# The paper's tables on synthetic data\n\n" + header + tables(results))

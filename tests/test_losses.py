@@ -45,3 +45,16 @@ def test_total_loss_weights():
     depth_only = total_loss(outputs, depth, labels, LossConfig(seg_weight=0.0))
     assert torch.isclose(both["loss"], both["depth"] + both["seg"])
     assert torch.isclose(depth_only["loss"], both["depth"])
+
+
+def test_person_depth_weight_counts_person_pixels_more():
+    # 4 of 16 pixels off by 2 m (smooth L1 1.5), one of them a person pixel that counts 1 + 3 times
+    outputs = {"depth": torch.full((1, 1, 4, 4), 3.0), "seg": torch.zeros(1, 2, 4, 4)}
+    depth = torch.full((1, 1, 4, 4), 3.0)
+    depth[0, 0, 0, :] = 1.0
+    labels = torch.zeros(1, 4, 4, dtype=torch.long)
+    labels[0, 0, 0] = 1
+    plain = total_loss(outputs, depth, labels)["depth"]
+    weighted = total_loss(outputs, depth, labels, LossConfig(person_depth_weight=3.0))["depth"]
+    assert torch.isclose(plain, torch.tensor(4 * 1.5 / 16))
+    assert torch.isclose(weighted, torch.tensor((4 * 1.5 + 1.5 * 3) / (16 + 3)))

@@ -136,6 +136,7 @@ def _train(args: argparse.Namespace) -> int:
             precision=args.precision, channels_last=not args.no_channels_last, sync_bn=args.sync_bn,
             resize=_size(args.resize), crop=_size(args.crop), hflip=not args.no_hflip,
             color_jitter=args.color_jitter, depth_weight=args.depth_weight, seg_weight=args.seg_weight,
+            person_depth_weight=args.person_depth_weight,
             val_split=args.val_split, val_metric=args.val_metric, ckpt_every_steps=args.ckpt_every_steps,
             init=str(args.init) if args.init else None)
     train(config, resume=bool(args.resume), stop_after_steps=args.max_steps)
@@ -372,6 +373,8 @@ def _add_train_commands(commands) -> None:
     tr.add_argument("--color-jitter", type=float, default=0.0, help="brightness/contrast/saturation jitter")
     tr.add_argument("--depth-weight", type=float, default=1.0, help="default: %(default)s")
     tr.add_argument("--seg-weight", type=float, default=1.0, help="default: %(default)s")
+    tr.add_argument("--person-depth-weight", type=float, default=0.0, metavar="W",
+                    help="person pixels count 1+W times in the depth loss (default: %(default)s, the paper's)")
     tr.add_argument("--val-split", default="test", help="split validated every epoch (default: %(default)s)")
     tr.add_argument("--val-metric", default="rmse", choices=list(VAL_METRICS),
                     help="picks RUN/best.pt (default: %(default)s)")

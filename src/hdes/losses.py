@@ -17,18 +17,24 @@ class LossConfig:
     depth_weight: float = 1.0
     seg_weight: float = 1.0
     ignore_index: int = IGNORE_INDEX
+    person_depth_weight: float = 0.0  # extra weight of person pixels in the depth loss (0 = the paper's)
+    person_class: int = 1
 
 
-def depth_loss(pred_m: torch.Tensor, target_m: torch.Tensor) -> torch.Tensor:
+def depth_loss(pred_m: torch.Tensor, target_m: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
     """Smooth L1 (beta 1) over pixels with target > 0; targets are resized to the prediction.
 
-    pred_m (B, 1, h, w), target_m (B, 1, H, W) metres. Zero (with a gradient) if no pixel is valid.
+    pred_m (B, 1, h, w), target_m (B, 1, H, W) metres; weight (B, 1, h, w) per-pixel weights or
+    None (a plain mean). Zero (with a gradient) if no pixel is valid.
     """
     target_m = resize_depth(target_m, tuple(pred_m.shape[-2:]))
     valid = target_m > 0
     if not valid.any():
         return pred_m.sum() * 0.0
-    return F.smooth_l1_loss(pred_m[valid], target_m[valid])
+    if weight is None:
+        return F.smooth_l1_loss(pred_m[valid], target_m[valid])
+    per_pixel = F.smooth_l1_loss(pred_m[valid], target_m[valid], reduction="none")
+    return (per_pixel * weight[valid]).sum() / weight[valid].sum()
 
 
 def seg_loss(logits: torch.Tensor, labels: torch.Tensor, ignore_index: int = IGNORE_INDEX) -> torch.Tensor:
@@ -46,6 +52,10 @@ def total_loss(
     config: LossConfig = LossConfig(),
 ) -> dict[str, torch.Tensor]:
     """{"loss", "depth", "seg"} for a model's outputs against depth (B, 1, H, W) m and labels (B, H, W)."""
-    depth = depth_loss(outputs["depth"], depth_m)
+    weight = None
+    if config.person_depth_weight:
+        person = resize_labels(labels, tuple(outputs["depth"].shape[-2:])) == config.person_class
+        weight = 1.0 + config.person_depth_weight * person[:, None].float()
+    depth = depth_loss(outputs["depth"], depth_m, weight)
     seg = seg_loss(outputs["seg"], labels, config.ignore_index)
     return {"loss": config.depth_weight * depth + config.seg_weight * seg, "depth": depth, "seg": seg}

@@ -52,6 +52,7 @@ class TrainConfig:
     color_jitter: float = 0.0
     depth_weight: float = 1.0
     seg_weight: float = 1.0
+    person_depth_weight: float = 0.0
     max_depth_m: float = 10.0
     val_split: str = "test"
     val_metric: str = "rmse"

@@ -126,7 +126,7 @@ def train(config: TrainConfig, *, resume: bool = False, progress: bool = True, s
                                         else None)
     train_loader, train_set, sampler, val_loader = _loaders(config, runtime)
     scaler = torch.amp.GradScaler("cuda", enabled=config.precision == "fp16")
-    loss_config = LossConfig(config.depth_weight, config.seg_weight)
+    loss_config = LossConfig(config.depth_weight, config.seg_weight, person_depth_weight=config.person_depth_weight)
     if runtime.is_main:
         out.mkdir(parents=True, exist_ok=True)
         config.save(out / "config.json")
