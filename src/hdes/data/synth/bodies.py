@@ -6,6 +6,7 @@ vertices with the feet on z = 0 and per-vertex colours for skin, hair, eyes and 
 
 from __future__ import annotations
 
+import fcntl
 import math
 import os
 import sys
@@ -122,18 +123,22 @@ class BodyModel:
 
     def __init__(self, cache_dir: Path | None = None):
         cache = Path(os.environ.setdefault("ANNY_CACHE_DIR", str(Path(cache_dir or default_cache_dir()) / "anny")))
-        if not cache.exists():
-            print(f"hdes: building the body-model cache in {cache} (~800 MB, about 90 s, once)",
-                  file=sys.stderr, flush=True)
-        import warp  # anny's skinning kernels; quiet, so the CLI's output stays readable
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        # one process builds the cache while parallel workers wait for it, instead of racing
+        with open(cache.parent / "anny.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not cache.exists():
+                print(f"hdes: building the body-model cache in {cache} (~800 MB, about 90 s, once)",
+                      file=sys.stderr, flush=True)
+            import warp  # anny's skinning kernels; quiet, so the CLI's output stays readable
 
-        warp.config.log_level = warp.LOG_ERROR
-        import anny  # imported here: heavy, and it reads ANNY_CACHE_DIR at import
-        import roma
-        import torch
+            warp.config.log_level = warp.LOG_ERROR
+            import anny  # imported here: heavy, and it reads ANNY_CACHE_DIR at import
+            import roma
+            import torch
 
-        self._torch, self._roma = torch, roma
-        self.model = anny.Anny().to(dtype=torch.float32)
+            self._torch, self._roma = torch, roma
+            self.model = anny.Anny().to(dtype=torch.float32)
         self.bones = list(self.model.bone_labels)
         self.faces = self.model.faces.numpy().astype(np.int32)
         weights = self.model.vertex_bone_weights.numpy()
