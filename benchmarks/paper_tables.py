@@ -198,7 +198,8 @@ def main() -> None:
         f"{cpu_name()} ({torch.get_num_threads()} threads)")
     header = (f"Budget: {args.frames} synthetic frames per dataset (5-frame sequences, 9:1 split by sequence), {args.epochs} epochs, "
               f"batch {args.batch_size}, input {args.size[0]}x{args.size[1]}, seed {args.seed}, trained on {device}. "
-              f"Reproduce: `python benchmarks/paper_tables.py --frames {args.frames} --epochs {args.epochs} --spread-seeds {args.spread_seeds}`.\n\n")
+              f"Reproduce: `python benchmarks/paper_tables.py --frames {args.frames} --epochs {args.epochs} --spread-seeds {args.spread_seeds}`. "
+              f"What these numbers do and do not show: [BENCHMARKS.md](BENCHMARKS.md#accuracy-the-papers-tables-on-synthetic-data).\n\n")
     report = ["# The paper's tables on synthetic data", "", header + tables(results)]
     if args.spread_seeds:
         report += [f"### Run-to-run spread (HDES-Net, seeds {args.seed}–{args.seed + args.spread_seeds})", "",
