@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 from pathlib import Path
 
 import torch
@@ -24,6 +25,7 @@ from hdes.deploy.benchmark import cpu_name, resolve_model
 from hdes.engine.checkpoint import load_checkpoint
 from hdes.engine.config import TrainConfig, resolve_recipe
 from hdes.engine.evaluate import format_table, run_evaluation
+from hdes.engine.logger import read_log
 from hdes.engine.trainer import resume_config, train
 from hdes.models.summary import parse_size
 
@@ -57,7 +59,7 @@ PAPER = {
 }
 
 
-def run_one(data: Path, run: Path, label: str, recipe_name: str, args, seed: int | None = None) -> dict:
+def run_one(data: Path, run: Path, label: str, recipe_name: str, seed: int, args) -> dict:
     results_file = run / "results.json"
     if results_file.exists():
         return json.loads(results_file.read_text())
@@ -70,7 +72,7 @@ def run_one(data: Path, run: Path, label: str, recipe_name: str, args, seed: int
         train(resume_config(run), resume=True)
     else:
         config = TrainConfig(data=str(data), out=str(run), model=name, model_options=options, recipe=recipe,
-                             recipe_name=recipe_name, seed=args.seed if seed is None else seed, workers=args.workers, device=args.device,
+                             recipe_name=recipe_name, seed=seed, workers=args.workers, device=args.device,
                              resize=args.size, ckpt_every_steps=50)
         train(config)
     # the last epoch, not the best: runs validate on the test split, so "best" would be chosen on it
@@ -94,8 +96,6 @@ def tables(results: dict[str, dict[str, dict]]) -> str:
 
 def seed_spread(results: dict[str, list[dict]]) -> str:
     """Markdown table of HDES-Net's spread over training seeds: mean ± sample std, and min–max, per metric."""
-    import statistics
-
     lines = ["| dataset | seeds | RMSE (m) | δ1 | People IoU |", "|---|---|---|---|---|"]
     for dataset, runs in results.items():
         cells = []
@@ -109,16 +109,12 @@ def seed_spread(results: dict[str, list[dict]]) -> str:
 
 def training_speed(work: Path, labels: list[str]) -> str:
     """Markdown table of each run's median training images/s (from its log.csv)."""
-    import csv
-    import statistics
-
     lines = ["| model | " + " | ".join(DATASETS) + " |", "|---|" + "---|" * len(DATASETS)]
     for label in labels:
         cells = []
         for preset, _ in DATASETS.values():
-            log = work / preset / label / "log.csv"
-            rates = [float(row["images_per_s"]) for row in csv.DictReader(log.open())
-                     if row["kind"] == "train"] if log.exists() else []
+            rates = [float(row["images_per_s"]) for row in read_log(work / preset / label / "log.csv")
+                     if row["kind"] == "train"]
             cells.append(f"{statistics.median(rates):.1f}" if rates else "—")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -188,12 +184,12 @@ def main() -> None:
         results[dataset] = {}
         for label in labels:
             print(f"== {dataset}: {label}", flush=True)
-            results[dataset][label] = run_one(data, args.work / preset / label, label, recipe_name, args)
+            results[dataset][label] = run_one(data, args.work / preset / label, label, recipe_name, args.seed, args)
         spread[dataset] = [results[dataset]["hdesnet"]]
         for seed in range(args.seed + 1, args.seed + 1 + args.spread_seeds):
             print(f"== {dataset}: hdesnet, seed {seed}", flush=True)
             spread[dataset].append(run_one(data, args.work / preset / f"hdesnet-seed{seed}", "hdesnet",
-                                           recipe_name, args, seed=seed))
+                                           recipe_name, seed, args))
     device = torch.cuda.get_device_name() if torch.cuda.is_available() and args.device != "cpu" else (
         f"{cpu_name()} ({torch.get_num_threads()} threads)")
     header = (f"Budget: {args.frames} synthetic frames per dataset (5-frame sequences, 9:1 split by sequence), {args.epochs} epochs, "

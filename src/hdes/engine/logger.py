@@ -9,6 +9,14 @@ FIELDS = ("kind", "epoch", "step", "loss", "depth_loss", "seg_loss", "lr", "imag
           "rmse", "delta1", "people_iou", "mae", "absrel", "miou", "person_distance_rel")
 
 
+def read_log(path: Path) -> list[dict[str, str]]:
+    """The rows of a run's log.csv as dicts of strings ([] when the file does not exist)."""
+    if not Path(path).exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
 class RunLogger:
     def __init__(self, out: Path, enabled: bool, resume_step: int | None = None):
         self.enabled = enabled
@@ -18,8 +26,7 @@ class RunLogger:
             return
         if resume_step is not None and self.path.exists():
             # drop rows a killed run wrote after its last checkpoint
-            with open(self.path, newline="") as f:
-                rows = [r for r in csv.DictReader(f) if int(r["step"]) <= resume_step]
+            rows = [r for r in read_log(self.path) if int(r["step"]) <= resume_step]
             with open(self.path, "w", newline="") as f:
                 writer = csv.DictWriter(f, FIELDS)
                 writer.writeheader()
