@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
+from .data.format import PERSON_CLASS
 from .resample import resize_depth, resize_labels
 
 IGNORE_INDEX = 255
@@ -18,7 +19,7 @@ class LossConfig:
     seg_weight: float = 1.0
     ignore_index: int = IGNORE_INDEX
     person_depth_weight: float = 0.0  # extra weight of person pixels in the depth loss (0 = the paper's)
-    person_class: int = 1
+    person_class: int = PERSON_CLASS
 
 
 def depth_loss(pred_m: torch.Tensor, target_m: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:

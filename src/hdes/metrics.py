@@ -13,13 +13,12 @@ import math
 import torch
 import torch.distributed as dist
 
+from .data.format import MAX_DEPTH_M, PERSON_CLASS
 from .losses import IGNORE_INDEX
 from .resample import upsample_outputs
 
 #: Per-image quantities a DepthMeter sums; "mse" becomes the dataset RMSE.
 DEPTH_TERMS = ("mse", "mae", "absrel", "delta1", "delta2", "delta3")
-PERSON_CLASS = 1
-MAX_DEPTH_M = 10.0
 
 
 def depth_errors(pred_m: torch.Tensor, gt_m: torch.Tensor) -> dict[str, torch.Tensor]:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
+from .data.format import MAX_DEPTH_M
+
 #: distinct colours for person instances 1..N (index 0 unused)
 INSTANCE_COLOURS = np.array([(0, 0, 0), (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200),
                              (245, 130, 48), (145, 30, 180), (70, 240, 240), (240, 50, 230), (210, 245, 60)],
@@ -23,7 +25,7 @@ def _turbo(x: np.ndarray) -> np.ndarray:
     return (np.clip(rgb, 0, 1) * 255).astype(np.uint8)
 
 
-def colorize_depth(depth_m: np.ndarray, max_depth_m: float = 10.0) -> np.ndarray:
+def colorize_depth(depth_m: np.ndarray, max_depth_m: float = MAX_DEPTH_M) -> np.ndarray:
     """(H, W) metres -> (H, W, 3) uint8, near = red, far = blue; 0 (invalid) is black."""
     rgb = _turbo(1.0 - np.asarray(depth_m, np.float32) / max_depth_m)
     rgb[~(np.asarray(depth_m) > 0)] = 0

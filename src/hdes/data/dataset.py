@@ -9,9 +9,9 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from .format import IGNORE_LABEL, frame_paths, read_depth_m, read_index, read_mask, read_meta, read_rgb, read_split
+from .format import (IGNORE_LABEL, PERSON_CLASS, frame_paths, read_depth_m, read_index, read_mask, read_meta, read_rgb,
+                     read_split)
 
-PERSON_CLASS = 1
 
 
 def instance_to_labels(instance: np.ndarray) -> np.ndarray:

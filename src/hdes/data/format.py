@@ -22,7 +22,9 @@ from PIL import Image
 
 FORMAT = "hdes-rgbd/1"
 IGNORE_LABEL = 255
+PERSON_CLASS = 1  # semantic label of person pixels (0 is background)
 DEPTH_SCALE_MM = 1000.0
+MAX_DEPTH_M = 10.0  # depth range of the models' output and of evaluation (docs/PAPER_NOTES.md)
 SPLITS = ("train", "test")
 
 

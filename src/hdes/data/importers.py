@@ -23,9 +23,10 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
+from ..cameras import CAMERAS, Camera
 from .check import check_depth_units
-from .format import (FORMAT, IGNORE_LABEL, DatasetError, FrameRecord, Intrinsics, frame_paths, read_png, read_rgb,
-                     write_png, write_text)
+from .format import (FORMAT, IGNORE_LABEL, MAX_DEPTH_M, DatasetError, FrameRecord, Intrinsics, frame_paths, read_png,
+                     read_rgb, write_png, write_text)
 from .splits import finalize
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg"}
@@ -35,20 +36,19 @@ MAX_PLAUSIBLE_MM = 20000
 
 @dataclass(frozen=True)
 class RawDataset:
-    """Per-dataset defaults (shared/paper/README.md items 7 and Data notes)."""
+    """Per-dataset defaults (docs/PAPER_NOTES.md, "Depth units" and "Datasets")."""
 
     name: str
     depth_scale_mm: float  # millimetres per raw depth unit
-    focal_px: float
-    focal_at_width: int
+    camera: Camera
     max_depth_m: float
 
 
 RAW_DATASETS = {
-    "cad60": RawDataset("cad60", 1.0, 259.0, 320, 9.757),
-    "cad120": RawDataset("cad120", 0.1, 525.0, 640, 12.4),  # the released code divides by 10
-    "epfl": RawDataset("epfl", 1.0, 365.0, 512, 8.0),
-    "released": RawDataset("released", 1.0, 259.0, 320, 10.0),
+    "cad60": RawDataset("cad60", 1.0, CAMERAS["cad60"], CAMERAS["cad60"].max_depth_m),
+    "cad120": RawDataset("cad120", 0.1, CAMERAS["cad120"], CAMERAS["cad120"].max_depth_m),  # the released code / 10
+    "epfl": RawDataset("epfl", 1.0, CAMERAS["epfl"], CAMERAS["epfl"].max_depth_m),
+    "released": RawDataset("released", 1.0, CAMERAS["cad60"], MAX_DEPTH_M),  # CAD-60 frames, evaluation range
 }
 
 
@@ -162,8 +162,7 @@ def import_dataset(kind: str, raw: Path, out: Path, *, depth_scale_mm: float | N
             mask = np.where(labels == person_label, 1, 0).astype(np.uint8)
         else:
             mask = np.full((h, w), IGNORE_LABEL, np.uint8)
-        f = spec.focal_px * w / spec.focal_at_width
-        k = intrinsics or Intrinsics(f, f, (w - 1) / 2, (h - 1) / 2)
+        k = intrinsics or spec.camera.intrinsics(w, h)
         extra = {"source": str(frame.rgb.relative_to(raw)), "masks": "label" if frame.label else "none"}
         if frame.split:
             extra["split"] = frame.split

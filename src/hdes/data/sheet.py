@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..visualize import colorize_depth, grid, overlay_instances
-from .format import frame_paths, read_depth_m, read_index, read_mask, read_meta, read_rgb, write_png
+from .format import MAX_DEPTH_M, frame_paths, read_depth_m, read_index, read_mask, read_meta, read_rgb, write_png
 
 
 def contact_sheet(root: Path, n: int = 16, *, columns: int = 2, seed: int = 0) -> np.ndarray:
@@ -17,7 +17,7 @@ def contact_sheet(root: Path, n: int = 16, *, columns: int = 2, seed: int = 0) -
     if not records:
         raise ValueError(f"{root}: the dataset has no frames")
     picks = np.linspace(0, len(records) - 1, min(n, len(records))).round().astype(int)
-    max_depth = float(meta.get("max_depth_m", 10.0))
+    max_depth = float(meta.get("max_depth_m", MAX_DEPTH_M))
     triplets = []
     for i in picks:
         paths = frame_paths(root, records[i].frame)

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from .. import __version__
+from ..data.format import MAX_DEPTH_M
 
 NORMALISATION = "rgb / 255, no mean/std (as the authors' code)"
 
@@ -18,7 +19,7 @@ class ModelInfo:
     input_hw: tuple[int, int] | None  # None: dynamic height and width
     num_classes: int
     output_stride: int
-    max_depth_m: float = 10.0
+    max_depth_m: float = MAX_DEPTH_M
     precision: str = "fp32"
     normalisation: str = NORMALISATION
     hdes_version: str = __version__

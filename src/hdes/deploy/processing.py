@@ -8,7 +8,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-PERSON_CLASS = 1
+from ..data.format import PERSON_CLASS
 
 
 @dataclass(frozen=True)

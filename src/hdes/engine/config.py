@@ -6,6 +6,8 @@ import json
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
+from ..data.format import MAX_DEPTH_M
+
 
 @dataclass(frozen=True)
 class Recipe:
@@ -53,7 +55,7 @@ class TrainConfig:
     depth_weight: float = 1.0
     seg_weight: float = 1.0
     person_depth_weight: float = 0.0
-    max_depth_m: float = 10.0
+    max_depth_m: float = MAX_DEPTH_M
     val_split: str = "test"
     val_metric: str = "rmse"
     ckpt_every_steps: int = 200

@@ -11,6 +11,7 @@ from torch import nn
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from ..data.format import MAX_DEPTH_M
 from ..metrics import Evaluator
 from ..resample import upsample_outputs
 from ..visualize import colorize_depth, grid, overlay_instances
@@ -45,7 +46,7 @@ def person_distance_errors(pred_m: torch.Tensor, gt_m: torch.Tensor, instance: t
 
 @torch.no_grad()
 def evaluate(model: nn.Module, loader: DataLoader, runtime: Runtime, *, num_classes: int = 2,
-             max_depth_m: float = 10.0, channels_last: bool = False, progress: bool = True) -> dict:
+             max_depth_m: float = MAX_DEPTH_M, channels_last: bool = False, progress: bool = True) -> dict:
     """Metrics over every batch of `loader` (reduced across ranks when distributed)."""
     was_training = model.training
     model.eval()
@@ -88,7 +89,7 @@ def format_table(results: dict[str, dict], title: str = "Metric") -> str:
 
 @torch.no_grad()
 def write_figures(model: nn.Module, loader: DataLoader, out: Path, runtime: Runtime, *, count: int = 8,
-                  max_depth_m: float = 10.0) -> list[Path]:
+                  max_depth_m: float = MAX_DEPTH_M) -> list[Path]:
     """Panels like the paper's Fig. 1/5/6: RGB | depth GT | depth prediction | segmentation |
     person-only depth. Invalid ground truth is drawn as 0 (black)."""
     from ..data.format import write_png

@@ -8,12 +8,9 @@ from dataclasses import asdict, dataclass
 import cv2
 import numpy as np
 
+from ..cameras import DEFAULT_CAMERA, get_camera
 from ..data.format import Intrinsics
 from ..data.people import measure_people
-
-#: camera presets: focal length (px) at a reference width, principal point at the centre
-CAMERAS = {"cad60": (259.0, 320), "cad120": (525.0, 640), "epfl": (365.0, 512)}
-DEFAULT_CAMERA = "cad60"  # the shipped model's camera (Kinect v1)
 
 
 @dataclass(frozen=True)
@@ -41,17 +38,15 @@ class Person:
 def intrinsics_for(width: int, height: int, *, intrinsics: tuple[float, float, float, float] | None = None,
                    hfov_deg: float | None = None, camera: str = DEFAULT_CAMERA) -> Intrinsics:
     """Explicit fx, fy, cx, cy; or a horizontal field of view; or a camera preset scaled to the width."""
+    if intrinsics is not None and hfov_deg is not None:
+        raise ValueError("give --intrinsics or --hfov, not both")
     if intrinsics is not None:
         return Intrinsics(*intrinsics)
-    if hfov_deg is not None:
-        if not 1 < hfov_deg < 179:
-            raise ValueError(f"--hfov {hfov_deg} is not a field of view in degrees")
-        f = width / 2 / math.tan(math.radians(hfov_deg) / 2)
-    else:
-        if camera not in CAMERAS:
-            raise ValueError(f"unknown camera {camera!r}; choose one of: {', '.join(CAMERAS)}")
-        focal, at_width = CAMERAS[camera]
-        f = focal * width / at_width
+    if hfov_deg is None:
+        return get_camera(camera).intrinsics(width, height)
+    if not 1 < hfov_deg < 179:
+        raise ValueError(f"--hfov {hfov_deg} is not a field of view in degrees")
+    f = width / 2 / math.tan(math.radians(hfov_deg) / 2)
     return Intrinsics(f, f, (width - 1) / 2, (height - 1) / 2)
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..data.format import MAX_DEPTH_M
 from ..deploy.predictor import Predictor
 from ..visualize import INSTANCE_COLOURS, colorize_depth, overlay_instances
 from .people import Person, find_people, intrinsics_for
@@ -64,7 +65,7 @@ def frame_record(frame: Frame, people: list[Person], latency_ms: float, shape) -
 
 
 def annotate(rgb: np.ndarray, depth_m: np.ndarray, instances: np.ndarray, people: list[Person], fps: float,
-             max_depth_m: float = 10.0) -> np.ndarray:
+             max_depth_m: float = MAX_DEPTH_M) -> np.ndarray:
     """RGB with person masks, boxes and distances | colourised depth. (H, 2W, 3) uint8 RGB."""
     left = overlay_instances(rgb, instances.astype(np.int32))
     right = colorize_depth(depth_m, max_depth_m)

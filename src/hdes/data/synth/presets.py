@@ -1,9 +1,10 @@
-"""Synthetic dataset presets mirroring the paper's three datasets (shared/paper/README.md)."""
+"""Synthetic dataset presets mirroring the paper's three datasets (docs/PAPER_NOTES.md)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from ...cameras import CAMERAS
 from ..format import Intrinsics
 from .sensor import DepthSensor
 
@@ -31,13 +32,19 @@ class SynthPreset:
         return replace(self, width=width, height=height, focal_px=self.focal_px * width / self.width)
 
 
+def _camera(name: str) -> tuple[str, int, int, float, float]:
+    c = CAMERAS[name]
+    return c.name, c.width, c.height, c.focal_px, c.max_depth_m
+
+
 PRESETS: dict[str, SynthPreset] = {
-    # Kinect v1, 320x240, f = 1 / 3.8605e-3 px
-    "cad60": SynthPreset("cad60", 320, 240, 259.0, 9.757, (1, 1), ("room",), DepthSensor(max_range_m=9.757)),
-    "cad120": SynthPreset("cad120", 640, 480, 525.0, 12.4, (1, 1), ("room",), DepthSensor(max_range_m=12.4)),
+    # camera, resolution and range from hdes.cameras.CAMERAS
+    "cad60": SynthPreset(*_camera("cad60"), (1, 1), ("room",), DepthSensor(max_range_m=CAMERAS["cad60"].max_depth_m)),
+    "cad120": SynthPreset(*_camera("cad120"), (1, 1), ("room",),
+                          DepthSensor(max_range_m=CAMERAS["cad120"].max_depth_m)),
     # Kinect v2: less noise, 8 m range, lab and corridor scenes with several people
-    "epfl": SynthPreset("epfl", 512, 424, 365.0, 8.0, (1, 5), ("lab", "corridor"),
-                        DepthSensor(max_range_m=8.0, noise_base_m=0.001, noise_quad=0.0008),
+    "epfl": SynthPreset(*_camera("epfl"), (1, 5), ("lab", "corridor"),
+                        DepthSensor(max_range_m=CAMERAS["epfl"].max_depth_m, noise_base_m=0.001, noise_quad=0.0008),
                         person_distance_m=(1.5, 7.0)),
 }
 
