@@ -4,8 +4,8 @@
 
 For a CAD-60-like and an EPFL-like synthetic set (generated once, reused), trains HDES-Net,
 its ablations (w/o ASPP, w/o fusion, original vs optimized ASPP), its backbone variants and
-the five baselines with the dataset's recipe (CAD: SGD, EPFL: Adam; shared/paper/README.md
-item 10) cut to `--epochs` epochs on `--frames` frames at `--size`, then evaluates each on the
+the five baselines with the dataset's recipe (CAD: SGD, EPFL: Adam; docs/PAPER_NOTES.md,
+"Recipes") cut to `--epochs` epochs on `--frames` frames at `--size`, then evaluates each on the
 test split with its last checkpoint. Every run is resumable: rerun the same command after a kill and it continues.
 Writes docs/PAPER_TABLES.md (Tables 2, 3, 4 and the baseline comparison, plus backbones) and
 docs/accuracy_vs_fps.png (like Fig. 4; FPS from docs/speed_240x320.json when present).

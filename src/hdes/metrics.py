@@ -1,4 +1,4 @@
-"""The paper's metrics (shared/paper/README.md item 8): per-image depth errors, People IoU.
+"""The paper's metrics (docs/PAPER_NOTES.md, "Metrics"): per-image depth errors, People IoU.
 
 Depth errors are computed per image over valid ground-truth pixels (gt > 0) in metres and
 averaged over the images with at least one valid pixel; the dataset RMSE is

@@ -1,4 +1,4 @@
-"""Training configuration: the paper's recipes as named presets (shared/paper/README.md item 10)."""
+"""Training configuration: the paper's recipes as named presets (docs/PAPER_NOTES.md, "Recipes")."""
 
 from __future__ import annotations
 
