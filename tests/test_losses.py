@@ -1,6 +1,7 @@
+import pytest
 import torch
 
-from hdes.losses import LossConfig, depth_loss, seg_loss, total_loss
+from hdes.losses import LossConfig, depth_loss, seg_loss, silog_loss, total_loss
 from hdes.resample import resize_depth, resize_labels
 
 
@@ -58,3 +59,28 @@ def test_person_depth_weight_counts_person_pixels_more():
     weighted = total_loss(outputs, depth, labels, LossConfig(person_depth_weight=3.0))["depth"]
     assert torch.isclose(plain, torch.tensor(4 * 1.5 / 16))
     assert torch.isclose(weighted, torch.tensor((4 * 1.5 + 1.5 * 3) / (16 + 3)))
+
+
+def test_silog_is_zero_for_exact_depth_and_scale_invariant_at_lambda_one():
+    target = torch.rand(2, 1, 8, 8) * 4 + 0.5
+    assert silog_loss(target.clone(), target).item() < 1e-5
+    pred = target * torch.exp(torch.randn_like(target) * 0.1)
+    assert silog_loss(2.0 * pred, target, lam=1.0).item() == pytest.approx(silog_loss(pred, target, lam=1.0).item(),
+                                                                          rel=1e-4)
+    # with lambda 0.5 a global scale error still costs something
+    assert silog_loss(2.0 * target, target, lam=0.5).item() > 0.4
+
+
+@pytest.mark.parametrize("name", ["paper", "silog"])
+def test_depth_loss_options_and_person_weighting(name):
+    depth = torch.full((1, 1, 8, 8), 2.0)
+    labels = torch.zeros(1, 8, 8).long()
+    labels[:, :4] = 1
+    pred = depth.clone()
+    pred[..., :4, :] = 3.0  # wrong on the person only
+    outputs = {"depth": pred, "seg": torch.zeros(1, 2, 8, 8)}
+    plain = total_loss(outputs, depth, labels, LossConfig(depth_loss=name))["depth"]
+    weighted = total_loss(outputs, depth, labels, LossConfig(depth_loss=name, person_depth_weight=4.0))["depth"]
+    assert plain > 0 and weighted > plain
+    with pytest.raises(ValueError, match="choose paper or silog"):
+        total_loss(outputs, depth, labels, LossConfig(depth_loss="l2"))

@@ -21,7 +21,7 @@ def tree_bytes(root: Path) -> dict[str, bytes]:
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
 
 
-@pytest.mark.parametrize("preset", ["cad60", "cad120", "epfl"])
+@pytest.mark.parametrize("preset", ["cad60", "cad120", "epfl", "robot"])
 def test_each_preset_generates_a_valid_dataset(tmp_path, preset, capsys):
     out = tmp_path / preset
     assert main(["data", "synth", "--out", str(out), "--preset", preset, "--frames", "4", "--width", "160",
@@ -33,28 +33,42 @@ def test_each_preset_generates_a_valid_dataset(tmp_path, preset, capsys):
     for record in records:
         depth = read_depth_m(frame_paths(out, record.frame)["depth"])
         mask = read_mask(frame_paths(out, record.frame)["mask"])
-        assert 0 < depth.max() <= {"cad60": 9.757, "cad120": 12.4, "epfl": 8.0}[preset]
+        assert 0 < depth.max() <= {"cad60": 9.757, "cad120": 12.4, "epfl": 8.0, "robot": 10.0}[preset]
         for person in record.people:
             pixels = mask == person.id
             assert pixels.sum() == person.pixels
             # distance is the median exact depth of the person's pixels: sensor depth agrees closely
             measured = depth[pixels & (depth > 0)]
             assert abs(np.median(measured) - person.distance_m) < 0.05 * person.distance_m
-    if preset != "epfl":
+    if preset in ("cad60", "cad120"):
         assert all(len(r.people) <= 1 for r in records)
 
 
-def test_same_seed_is_bit_identical_across_worker_counts(tmp_path):
+@pytest.mark.parametrize("randomize", [False, True])
+def test_same_seed_is_bit_identical_across_worker_counts(tmp_path, randomize):
     one = tmp_path / "one"
     two = tmp_path / "two"
-    generate(SynthConfig(frames=6, seed=3, **SMALL), one, workers=1, progress=False)
-    generate(SynthConfig(frames=6, seed=3, **SMALL), two, workers=2, progress=False)
+    generate(SynthConfig(frames=6, seed=3, randomize=randomize, **SMALL), one, workers=1, progress=False)
+    generate(SynthConfig(frames=6, seed=3, randomize=randomize, **SMALL), two, workers=2, progress=False)
     a, b = tree_bytes(one), tree_bytes(two)
     a.pop("dataset.json"), b.pop("dataset.json")  # holds the folder name
     assert a == b
     other = tmp_path / "other"
-    generate(SynthConfig(frames=2, seed=4, **SMALL), other, workers=1, progress=False)
+    generate(SynthConfig(frames=2, seed=4, randomize=randomize, **SMALL), other, workers=1, progress=False)
     assert (other / "rgb/000000.png").read_bytes() != (one / "rgb/000000.png").read_bytes()
+
+
+def test_randomized_cameras_vary_and_are_recorded(tmp_path):
+    out = tmp_path / "varied"
+    generate(SynthConfig(frames=12, seed=11, randomize=True, **SMALL), out, progress=False)
+    records = read_index(out)
+    focal = {round(r.intrinsics.fx, 3) for r in records}
+    hfov = [2 * np.degrees(np.arctan(160 / (2 * f))) for f in focal]
+    assert len(focal) == 6 and all(45 <= h <= 100 for h in hfov)  # one camera per 2-frame sequence
+    heights = [r.extra["camera_height_m"] for r in records]
+    assert all(0.25 <= h <= 2.6 for h in heights) and max(heights) - min(heights) > 0.2
+    assert all(abs(r.extra["camera_roll_deg"]) <= 5.01 for r in records)
+    assert {len(r.people) for r in records} != {1}  # several people in some frames
 
 
 def test_disjoint_ranges_merge_into_the_full_dataset(tmp_path):

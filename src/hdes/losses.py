@@ -1,4 +1,5 @@
-"""Training losses: smooth L1 on valid depth plus cross-entropy on segmentation (paper, fixed)."""
+"""Training losses: smooth L1 (the paper's) or scale-invariant log (SILog) on valid depth, plus
+cross-entropy on segmentation."""
 
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ class LossConfig:
     ignore_index: int = IGNORE_INDEX
     person_depth_weight: float = 0.0  # extra weight of person pixels in the depth loss (0 = the paper's)
     person_class: int = PERSON_CLASS
+    depth_loss: str = "paper"  # "paper" (smooth L1, metres) or "silog"
+    silog_lambda: float = 0.5
 
 
 def depth_loss(pred_m: torch.Tensor, target_m: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
@@ -36,6 +39,21 @@ def depth_loss(pred_m: torch.Tensor, target_m: torch.Tensor, weight: torch.Tenso
         return F.smooth_l1_loss(pred_m[valid], target_m[valid])
     per_pixel = F.smooth_l1_loss(pred_m[valid], target_m[valid], reduction="none")
     return (per_pixel * weight[valid]).sum() / weight[valid].sum()
+
+
+def silog_loss(pred_m: torch.Tensor, target_m: torch.Tensor, weight: torch.Tensor | None = None,
+               lam: float = 0.5, min_depth_m: float = 1e-3) -> torch.Tensor:
+    """Scale-invariant log loss sqrt(E[g^2] - lam E[g]^2), g = log pred - log target over pixels with
+    target > 0 (Eigen et al. 2014; lam 0.5 as in BTS and AdaBins); shapes as `depth_loss`, weighted
+    means when `weight` is given. Zero (with a gradient) if no pixel is valid."""
+    target_m = resize_depth(target_m, tuple(pred_m.shape[-2:]))
+    valid = target_m > 0
+    if not valid.any():
+        return pred_m.sum() * 0.0
+    g = torch.log(pred_m[valid].clamp(min=min_depth_m)) - torch.log(target_m[valid])
+    w = torch.ones_like(g) if weight is None else weight[valid]
+    mean, mean_sq = (w * g).sum() / w.sum(), (w * g * g).sum() / w.sum()
+    return torch.sqrt((mean_sq - lam * mean * mean).clamp(min=1e-12))
 
 
 def seg_loss(logits: torch.Tensor, labels: torch.Tensor, ignore_index: int = IGNORE_INDEX) -> torch.Tensor:
@@ -57,6 +75,11 @@ def total_loss(
     if config.person_depth_weight:
         person = resize_labels(labels, tuple(outputs["depth"].shape[-2:])) == config.person_class
         weight = 1.0 + config.person_depth_weight * person[:, None].float()
-    depth = depth_loss(outputs["depth"], depth_m, weight)
+    if config.depth_loss == "silog":
+        depth = silog_loss(outputs["depth"], depth_m, weight, config.silog_lambda)
+    elif config.depth_loss == "paper":
+        depth = depth_loss(outputs["depth"], depth_m, weight)
+    else:
+        raise ValueError(f"unknown depth loss {config.depth_loss!r}; choose paper or silog")
     seg = seg_loss(outputs["seg"], labels, config.ignore_index)
     return {"loss": config.depth_weight * depth + config.seg_weight * seg, "depth": depth, "seg": seg}

@@ -1,7 +1,8 @@
 """Training-time transforms on a sample dict; geometry keeps depth metric and intrinsics right.
 
 A sample holds image (3, H, W) float [0, 1], depth (1, H, W) metres, labels (H, W) and
-instance (H, W) long, intrinsics (4,) = fx, fy, cx, cy in pixels.
+instance (H, W) long, intrinsics (4,) = fx, fy, cx, cy in pixels. `Transform` adds depth_scale
+(): metres per unit of network depth (1 without a canonical camera, see `hdes.canonical_camera`).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
+from ..canonical_camera import depth_scale
 from ..resample import resize_labels
 
 
@@ -22,6 +24,7 @@ class TransformConfig:
     resize: tuple[int, int] | None = None  # (H, W) applied first
     crop: tuple[int, int] | None = None  # random (H, W) crop after resizing
     color_jitter: float = 0.0  # max relative change of brightness, contrast and saturation
+    canonical_focal_ratio: float | None = None  # fx / width of the canonical camera (None: metric depth)
 
 
 def hflip(sample: dict) -> dict:
@@ -70,10 +73,14 @@ def color_jitter(sample: dict, strength: float, generator: torch.Generator | Non
 
 
 class Transform:
-    """Callable applying a TransformConfig; randomness from `generator` (default: torch's global RNG)."""
+    """Callable applying a TransformConfig; randomness from `generator` (default: torch's global RNG).
 
-    def __init__(self, config: TransformConfig = TransformConfig()):
+    compositor: mixes real photographs into samples after the geometry (`hdes.data.composite`).
+    """
+
+    def __init__(self, config: TransformConfig = TransformConfig(), compositor=None):
         self.config = config
+        self.compositor = compositor
 
     def __call__(self, sample: dict, generator: torch.Generator | None = None) -> dict:
         c = self.config
@@ -90,6 +97,10 @@ class Transform:
             sample = crop(sample, top, left, c.crop)
         if c.hflip and torch.rand((), generator=g) < 0.5:
             sample = hflip(sample)
+        if self.compositor is not None:
+            sample = self.compositor(sample, g)
         if c.color_jitter:
             sample = color_jitter(sample, c.color_jitter, g)
-        return sample
+        fx = float(sample["intrinsics"][0])
+        scale = depth_scale(fx, sample["image"].shape[-1], c.canonical_focal_ratio)
+        return {**sample, "depth_scale": torch.tensor(scale, dtype=torch.float32)}

@@ -8,10 +8,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from .metadata import ModelInfo, read_sidecar
+from ..data.format import MAX_DEPTH_M
+from .metadata import ONNX_METADATA_KEY, ModelInfo, read_sidecar
 
 BACKENDS = ("torch", "onnxruntime", "openvino", "tensorrt")
-ONNX_METADATA_KEY = "hdes"
+#: the file each exported backend runs; anything else (.pt, .safetensors, a run folder) is a torch checkpoint
+BACKEND_SUFFIXES = {"onnxruntime": ".onnx", "openvino": ".xml", "tensorrt": ".engine"}
 
 
 class BackendUnavailable(ImportError):
@@ -26,8 +28,22 @@ def _require(module: str, package: str, backend: str):
 
 
 def model_info(model: nn.Module, name: str, options: dict, input_hw: tuple[int, int] | None,
-               max_depth_m: float = 10.0, precision: str = "fp32") -> ModelInfo:
-    return ModelInfo(name, dict(options), input_hw, model.num_classes, model.output_stride, max_depth_m, precision)
+               max_depth_m: float = MAX_DEPTH_M, precision: str = "fp32",
+               canonical_focal_ratio: float | None = None) -> ModelInfo:
+    return ModelInfo(name, dict(options), input_hw, model.num_classes, model.output_stride, max_depth_m, precision,
+                     canonical_focal_ratio=canonical_focal_ratio)
+
+
+def load_model(path: Path) -> tuple[nn.Module, ModelInfo]:
+    """A checkpoint's (or weights file's) model, weights loaded, and its ModelInfo at the training size
+    (input_hw None when it trained at native size)."""
+    from ..engine.checkpoint import model_from_checkpoint
+    from ..engine.config import TrainConfig
+
+    model, checkpoint = model_from_checkpoint(Path(path))
+    config = TrainConfig.from_dict(checkpoint["config"])
+    return model, model_info(model, config.model, config.model_options, config.resize, config.max_depth_m,
+                             canonical_focal_ratio=config.canonical_focal_ratio)
 
 
 class TorchBackend:
@@ -40,12 +56,8 @@ class TorchBackend:
         if threads:
             torch.set_num_threads(threads)
         if not isinstance(model, nn.Module):
-            from ..engine.checkpoint import model_from_checkpoint
-            from ..engine.config import TrainConfig
-
-            model, checkpoint = model_from_checkpoint(Path(model))
-            config = TrainConfig.from_dict(checkpoint["config"])
-            info = info or model_info(model, config.model, config.model_options, config.resize, config.max_depth_m)
+            model, saved = load_model(Path(model))
+            info = info or saved
         self.device = torch.device(device)
         self.model = model.eval().to(self.device, memory_format=torch.channels_last)
         self.info = info or model_info(model, type(model).__name__.lower(), {}, None)
@@ -158,8 +170,17 @@ class TensorRTBackend:
         return outputs["depth"].cpu().numpy(), outputs["seg"].cpu().numpy()
 
 
-def open_backend(path_or_model, backend: str = "torch", device: str = "cpu", threads: int | None = None):
-    """The backend object for a model file (or module, for torch)."""
+def backend_for(path_or_model) -> str:
+    """The backend that runs a model file, from its suffix (.onnx, .xml, .engine; else torch)."""
+    if isinstance(path_or_model, nn.Module):
+        return "torch"
+    suffix = Path(path_or_model).suffix.lower()
+    return next((name for name, s in BACKEND_SUFFIXES.items() if s == suffix), "torch")
+
+
+def open_backend(path_or_model, backend: str | None = None, device: str = "cpu", threads: int | None = None):
+    """The backend object for a model file (or module, for torch); backend None: from the file's suffix."""
+    backend = backend or backend_for(path_or_model)
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose one of: {', '.join(BACKENDS)}")
     cls = {"torch": TorchBackend, "onnxruntime": OnnxRuntimeBackend, "openvino": OpenVINOBackend,

@@ -1,12 +1,15 @@
-"""`hdes.Predictor`: one API over every backend, frames in, frame-sized depth and person masks out."""
+"""`hdes.Predictor`: one API over every backend, frames in, depth and person masks out."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ..canonical_camera import camera_focal_ratio, depth_scale
+from ..data.format import Intrinsics
 from .backends import open_backend
 from .processing import Prediction, as_batch, postprocess, preprocess
 
@@ -15,18 +18,20 @@ class Predictor:
     """Run a model on RGB frames with any backend.
 
         predictor = Predictor("runs/x/best.pt")                       # PyTorch
-        predictor = Predictor("hdesnet.onnx", backend="onnxruntime")  # or "openvino", "tensorrt"
+        predictor = Predictor("hdesnet.onnx")                         # ONNX Runtime (.xml: OpenVINO, .engine: TensorRT)
         result = predictor.predict(rgb)                               # (H, W, 3) uint8
-        result.depth_m, result.person_prob, result.person_mask        # (H, W) each
+        result.depth_m, result.person_prob, result.person_mask        # (h, w) each, the model's resolution
+        predictor.predict(rgb, full_resolution=True)                  # (H, W) each, the frame's
 
-    Frames are resized to the model's input size (when it has one) and the outputs brought
-    back to each frame's size, the same way for every backend.
+    Frames are resized to the model's input size (when it has one), the same way for every backend.
+    People with distances and track ids: `hdes.perception.Perception(predictor)`.
     """
 
-    def __init__(self, path_or_model=None, backend: str = "torch", device: str = "cpu", threads: int | None = None,
-                 input_hw: tuple[int, int] | None = None):
-        """path_or_model: a model file or module (default: the shipped weights); input_hw overrides the
-        model's input size (torch and dynamic exports accept any size)."""
+    def __init__(self, path_or_model=None, backend: str | None = None, device: str = "cpu",
+                 threads: int | None = None, input_hw: tuple[int, int] | None = None):
+        """path_or_model: a model file or module (default: the shipped weights); backend: torch,
+        onnxruntime, openvino or tensorrt (default: from the file's suffix, as `backends.backend_for`);
+        input_hw overrides the model's input size (torch and dynamic exports accept any size)."""
         self.backend = open_backend(default_model_path() if path_or_model is None else path_or_model, backend,
                                     device, threads)
         self.info = replace(self.backend.info, input_hw=input_hw) if input_hw else self.backend.info
@@ -35,23 +40,35 @@ class Predictor:
     def input_hw(self) -> tuple[int, int] | None:
         return self.info.input_hw
 
-    def predict(self, frames: np.ndarray | list[np.ndarray]) -> Prediction | list[Prediction]:
-        """One (H, W, 3) uint8 frame -> Prediction; a list or (B, H, W, 3) batch -> list of Predictions."""
+    def predict(self, frames: np.ndarray | list[np.ndarray], *, intrinsics: Intrinsics | None = None,
+                full_resolution: bool = False) -> Prediction | list[Prediction]:
+        """One (H, W, 3) uint8 frame -> Prediction; a list or (B, H, W, 3) batch -> list of Predictions.
+
+        Predictions are at the model's output resolution (fast); `full_resolution=True` upsamples them
+        to each frame's (H, W). intrinsics: the frames' camera (pixels of the frame).
+        """
         single = isinstance(frames, np.ndarray) and frames.ndim == 3
         batch = as_batch(frames)
-        depth, seg = self.backend.run(preprocess(batch, self.input_hw))
+        start = time.perf_counter()
+        x = preprocess(batch, self.input_hw)
+        preprocessed = time.perf_counter()
+        depth, seg = self.backend.run(x)
+        depth = depth * self._depth_scales(batch.shape[2], intrinsics)
+        ran = time.perf_counter()
         results = postprocess(depth, seg, batch.shape[1:3], self.info.max_depth_m)
+        if full_resolution:
+            results = [result.to_frame() for result in results]
+        speed = {"preprocess": 1000 * (preprocessed - start), "network": 1000 * (ran - preprocessed),
+                 "postprocess": 1000 * (time.perf_counter() - ran)}
+        results = [replace(result, speed_ms=speed) for result in results]
         return results[0] if single else results
 
-    def people(self, frame: np.ndarray, *, intrinsics: tuple[float, float, float, float] | None = None,
-               hfov_deg: float | None = None, warn_distance_m: float | None = None):
-        """The people in one (H, W, 3) uint8 frame, nearest first (`hdes.perception.people.Person`)."""
-        from ..perception.people import find_people, intrinsics_for
 
-        prediction = self.predict(frame)
-        camera = intrinsics_for(frame.shape[1], frame.shape[0], intrinsics=intrinsics, hfov_deg=hfov_deg)
-        people, _ = find_people(prediction.depth_m, prediction.person_mask, camera, warn_distance_m=warn_distance_m)
-        return people
+    def _depth_scales(self, frame_width: int, intrinsics: Intrinsics | None) -> float:
+        """Metres per unit of network depth (canonical-camera models); the default camera when the
+        frames' intrinsics are not given."""
+        fx = intrinsics.fx if intrinsics is not None else camera_focal_ratio() * frame_width
+        return depth_scale(fx, frame_width, self.info.canonical_focal_ratio)
 
 
 def default_model_path() -> Path:

@@ -1,4 +1,8 @@
-"""Training configuration: the paper's recipes as named presets (docs/PAPER_NOTES.md, "Recipes")."""
+"""Training configuration: the paper's recipes as named presets (docs/PAPER_NOTES.md).
+
+Every field carries its command-line help in `metadata["help"]`; `hdes train` builds one flag
+per field from it, so a new option is written once, here.
+"""
 
 from __future__ import annotations
 
@@ -9,16 +13,31 @@ from pathlib import Path
 from ..data.format import MAX_DEPTH_M
 
 
+def _opt(default, help: str, **metadata):
+    """A field with a default and its command-line help."""
+    if isinstance(default, (dict, list)):
+        return field(default_factory=lambda: type(default)(default), metadata={"help": help, **metadata})
+    return field(default=default, metadata={"help": help, **metadata})
+
+
+OPTIMIZERS = ("sgd", "adam", "adamw")
+SCHEDULES = ("step", "cosine", "onecycle")
+DEPTH_LOSSES = ("paper", "silog")
+PRECISIONS = ("fp32", "bf16", "fp16")
+
+
 @dataclass(frozen=True)
 class Recipe:
-    optimizer: str  # "sgd" or "adam"
-    lr: float
-    momentum: float  # SGD momentum, or Adam's beta1
-    weight_decay: float
-    lr_step_epochs: int  # multiply the lr by lr_gamma every this many epochs
-    lr_gamma: float
-    epochs: int
-    batch_size: int
+    optimizer: str = _opt("adam", "optimizer", choices=OPTIMIZERS)
+    lr: float = _opt(1e-3, "learning rate (the peak with onecycle)")
+    momentum: float = _opt(0.9, "SGD momentum, or Adam's beta1")
+    weight_decay: float = _opt(1e-4, "weight decay")
+    lr_step_epochs: int = _opt(4, "step schedule: multiply the lr by --lr-gamma every this many epochs")
+    lr_gamma: float = _opt(0.5, "step schedule: the factor")
+    epochs: int = _opt(8, "epochs")
+    batch_size: int = _opt(8, "batch size (over all processes)")
+    schedule: str = _opt("step", "learning-rate schedule: step (the paper's), cosine (to 0 over the run) or "
+                                 "onecycle (warm-up then cosine)", choices=SCHEDULES)
 
 
 RECIPES: dict[str, Recipe] = {
@@ -28,46 +47,73 @@ RECIPES: dict[str, Recipe] = {
     "epfl": Recipe("adam", 5e-4, 0.9, 5e-4, 100, 0.5, 300, 64),
     # small runs on a CPU: a few epochs that still learn
     "quick": Recipe("adam", 1e-3, 0.9, 1e-4, 4, 0.5, 8, 8),
+    # long CPU fine-tunes on large randomised sets: AdamW with a one-cycle schedule
+    "finetune": Recipe("adamw", 1e-3, 0.9, 1e-2, 1, 1.0, 4, 16, "onecycle"),
 }
 
 #: validation metric -> True if higher is better
-VAL_METRICS = {"rmse": False, "mae": False, "absrel": False, "delta1": True, "people_iou": True, "miou": True}
+VAL_METRICS = {"rmse": False, "mae": False, "absrel": False, "delta1": True, "people_iou": True, "miou": True,
+               "person_distance_rel": False}
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    data: str
-    out: str
-    model: str = "hdesnet"
-    model_options: dict = field(default_factory=dict)
-    recipe: Recipe = RECIPES["quick"]
-    recipe_name: str = "quick"
-    seed: int = 0
-    workers: int = 2
-    device: str = "auto"  # auto, cpu, cuda, cuda:N
-    precision: str = "fp32"  # fp32, bf16 (CPU or CUDA autocast), fp16 (CUDA AMP)
-    channels_last: bool = True
-    sync_bn: bool = False
-    resize: tuple[int, int] | None = None  # (H, W); None = native size, as the paper
-    crop: tuple[int, int] | None = None
-    hflip: bool = True
-    color_jitter: float = 0.0
-    depth_weight: float = 1.0
-    seg_weight: float = 1.0
-    person_depth_weight: float = 0.0
-    max_depth_m: float = MAX_DEPTH_M
-    val_split: str = "test"
-    val_metric: str = "rmse"
-    ckpt_every_steps: int = 200
-    init: str | None = None  # a checkpoint whose weights start the run
+    data: str = _opt(None, "dataset folder (hdes format)", cli=False)
+    out: str = _opt(None, "run folder to create", cli=False)
+    model: str = _opt("hdesnet", "registered model (see `hdes models`)", cli=False)
+    model_options: dict = _opt({}, "model options", cli=False)
+    recipe: Recipe = _opt(RECIPES["quick"], "optimiser and schedule", cli=False)
+    recipe_name: str = _opt("quick", "the recipe the run started from", cli=False)
+    seed: int = _opt(0, "data order, augmentation and initialisation")
+    workers: int = _opt(2, "data-loading processes")
+    device: str = _opt("auto", "auto, cpu, cuda or cuda:N")
+    precision: str = _opt("fp32", "autocast: bf16 on CPU or CUDA, fp16 (AMP) on CUDA", choices=PRECISIONS)
+    channels_last: bool = _opt(True, "NHWC memory layout")
+    sync_bn: bool = _opt(False, "SyncBatchNorm across GPUs")
+    resize: tuple[int, int] | None = _opt(None, "resize frames to HxW first (default: native size, as the paper)",
+                                          size=True)
+    crop: tuple[int, int] | None = _opt(None, "random HxW crop after resizing", size=True)
+    hflip: bool = _opt(True, "random horizontal flips")
+    color_jitter: float = _opt(0.0, "brightness/contrast/saturation jitter")
+    depth_weight: float = _opt(1.0, "weight of the depth loss")
+    seg_weight: float = _opt(1.0, "weight of the segmentation loss")
+    person_depth_weight: float = _opt(0.0, "person pixels count 1+W times in the depth loss (0: the paper's)")
+    depth_loss: str = _opt("paper", "depth loss: paper (smooth L1 in metres) or silog (scale-invariant log, "
+                                    "lambda --silog-lambda)", choices=DEPTH_LOSSES)
+    silog_lambda: float = _opt(0.5, "SILog's variance weight lambda")
+    canonical_focal_ratio: float | None = _opt(
+        None, "train in a canonical camera of focal length RATIO x image width (depth targets scaled by "
+              "f_canonical / f; Kinect v1 is 0.809); default: metric depth as the paper")
+    photo_negatives: float = _opt(0.0, "share of samples replaced by a crop of a person-free real photo "
+                                       "(all background, no depth)")
+    photo_backgrounds: float = _opt(0.0, "share of samples whose background is replaced by a real photo "
+                                         "(people kept, background depth left out of the loss)")
+    photo_textures: float = _opt(0.0, "share of samples whose people are textured with real-photo crops")
+    max_depth_m: float = _opt(MAX_DEPTH_M, "depth range of the metrics (m)")
+    val_split: str = _opt("test", "split validated every epoch")
+    val_metric: str = _opt("rmse", "picks RUN/best.pt", choices=tuple(VAL_METRICS))
+    val_every_steps: int = _opt(0, "also validate every N steps (0: once per epoch)")
+    ckpt_every_steps: int = _opt(200, "write RUN/last.pt every N steps")
+    init: str | None = _opt(None, "start from a checkpoint's weights", cli=False)
 
     def __post_init__(self) -> None:
-        if self.val_metric not in VAL_METRICS:
-            raise ValueError(f"--val-metric {self.val_metric!r}; choose one of: {', '.join(VAL_METRICS)}")
-        if self.precision not in ("fp32", "bf16", "fp16"):
-            raise ValueError(f"--precision {self.precision!r}; choose fp32, bf16 or fp16")
-        if self.recipe.optimizer not in ("sgd", "adam"):
-            raise ValueError(f"optimizer {self.recipe.optimizer!r}; choose sgd or adam")
+        checks = ((self.val_metric, VAL_METRICS, "--val-metric"), (self.precision, PRECISIONS, "--precision"),
+                  (self.recipe.optimizer, OPTIMIZERS, "--optimizer"), (self.recipe.schedule, SCHEDULES, "--schedule"),
+                  (self.depth_loss, DEPTH_LOSSES, "--depth-loss"))
+        for value, allowed, flag in checks:
+            if value not in allowed:
+                raise ValueError(f"{flag} {value!r}; choose one of: {', '.join(allowed)}")
+        for name in ("photo_negatives", "photo_backgrounds", "photo_textures"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"--{name.replace('_', '-')} {getattr(self, name)} must be a share in [0, 1]")
+        if self.photo_negatives + self.photo_backgrounds > 1.0:
+            raise ValueError("--photo-negatives plus --photo-backgrounds must be at most 1")
+        if self.canonical_focal_ratio is not None and not self.canonical_focal_ratio > 0:
+            raise ValueError(f"--canonical-focal-ratio {self.canonical_focal_ratio} must be positive")
+
+    @property
+    def uses_photos(self) -> bool:
+        return bool(self.photo_negatives or self.photo_backgrounds or self.photo_textures)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -75,7 +121,8 @@ class TrainConfig:
     @staticmethod
     def from_dict(data: dict) -> TrainConfig:
         data = dict(data)
-        data["recipe"] = Recipe(**data["recipe"])
+        known_recipe = {f.name for f in fields(Recipe)}
+        data["recipe"] = Recipe(**{k: v for k, v in data["recipe"].items() if k in known_recipe})
         for key in ("resize", "crop"):
             if data.get(key) is not None:
                 data[key] = tuple(data[key])

@@ -45,6 +45,20 @@ def person_distance_errors(pred_m: torch.Tensor, gt_m: torch.Tensor, instance: t
 
 
 @torch.no_grad()
+def metric_outputs(model: nn.Module, batch: dict, device: torch.device, channels_last: bool = False
+                   ) -> dict[str, torch.Tensor]:
+    """The model's outputs on batch["image"], on the CPU, depth in metres: canonical-camera models'
+    depth times the batch's depth_scale (B,)."""
+    image = batch["image"].to(device)
+    if channels_last:
+        image = image.contiguous(memory_format=torch.channels_last)
+    outputs = {k: v.float().cpu() for k, v in model(image).items()}
+    if "depth_scale" in batch:
+        outputs["depth"] = outputs["depth"] * batch["depth_scale"].view(-1, 1, 1, 1)
+    return outputs
+
+
+@torch.no_grad()
 def evaluate(model: nn.Module, loader: DataLoader, runtime: Runtime, *, num_classes: int = 2,
              max_depth_m: float = MAX_DEPTH_M, channels_last: bool = False, progress: bool = True) -> dict:
     """Metrics over every batch of `loader` (reduced across ranks when distributed)."""
@@ -54,10 +68,7 @@ def evaluate(model: nn.Module, loader: DataLoader, runtime: Runtime, *, num_clas
     distances: list[tuple[float, float]] = []
     for batch in tqdm(loader, desc="evaluating", unit="batch", leave=False,
                       disable=True if not (progress and runtime.is_main) else None):
-        image = batch["image"].to(runtime.device)
-        if channels_last:
-            image = image.contiguous(memory_format=torch.channels_last)
-        outputs = {k: v.float().cpu() for k, v in model(image).items()}
+        outputs = metric_outputs(model, batch, runtime.device, channels_last)
         evaluator.update(outputs, batch["depth"], batch["labels"])
         pred = upsample_outputs(outputs, tuple(batch["depth"].shape[-2:]))["depth"].clamp(0, max_depth_m)
         distances += person_distance_errors(pred, batch["depth"], batch["instance"])
@@ -97,8 +108,7 @@ def write_figures(model: nn.Module, loader: DataLoader, out: Path, runtime: Runt
     model.eval()
     written: list[Path] = []
     for batch in loader:
-        outputs = upsample_outputs({k: v.float().cpu() for k, v in model(batch["image"].to(runtime.device)).items()},
-                                   tuple(batch["depth"].shape[-2:]))
+        outputs = upsample_outputs(metric_outputs(model, batch, runtime.device), tuple(batch["depth"].shape[-2:]))
         for i in range(len(batch["image"])):
             rgb = (batch["image"][i].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
             pred = outputs["depth"][i, 0].clamp(0, max_depth_m).numpy()
@@ -132,7 +142,8 @@ def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Pat
     runtime = Runtime(resolve_device(device))
     model = model.to(runtime.device)
     dataset = RGBDPersonDataset(data, None if split == "all" else split,
-                                transform=Transform(TransformConfig(False, resize or config.resize)))
+                                transform=Transform(TransformConfig(False, resize or config.resize,
+                                                                    canonical_focal_ratio=config.canonical_focal_ratio)))
     if len(dataset) == 0:
         raise ValueError(f"{data}: split {split!r} has no frames")
     loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=workers)

@@ -1,4 +1,9 @@
-"""`hdes train`: the training loop. Resumable to the step, deterministic for a seed, DDP-ready."""
+"""`hdes train`: the training loop. Resumable to the step, deterministic for a seed, DDP-ready.
+
+Laid out as torchvision's references: `restore` builds (or reloads) everything before the loop,
+`train_one_epoch` runs the steps, `validate_and_checkpoint` scores the model and writes
+RUN/last.pt and RUN/best.pt.
+"""
 
 from __future__ import annotations
 
@@ -14,6 +19,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
+from ..data.composite import CompositeConfig, PhotoCompositor
 from ..data.dataset import RGBDPersonDataset
 from ..data.transforms import Transform, TransformConfig
 from ..losses import LossConfig, total_loss
@@ -26,12 +32,31 @@ from .distributed import Runtime, mean_across, setup
 from .evaluate import evaluate
 from .logger import RunLogger
 
+#: files a run writes besides checkpoints; a run that died before its first checkpoint leaves them
+RUN_FILES = ("config.json", "log.csv", "tensorboard")
+
 
 def _optimizer(model: nn.Module, config: TrainConfig) -> torch.optim.Optimizer:
     r = config.recipe
     if r.optimizer == "sgd":
         return torch.optim.SGD(model.parameters(), lr=r.lr, momentum=r.momentum, weight_decay=r.weight_decay)
-    return torch.optim.Adam(model.parameters(), lr=r.lr, betas=(r.momentum, 0.999), weight_decay=r.weight_decay)
+    kind = torch.optim.AdamW if r.optimizer == "adamw" else torch.optim.Adam
+    return kind(model.parameters(), lr=r.lr, betas=(r.momentum, 0.999), weight_decay=r.weight_decay)
+
+
+def lr_factor(config: TrainConfig, step: int, steps_per_epoch: int) -> float:
+    """The learning rate at global `step` as a multiple of the recipe's lr."""
+    r = config.recipe
+    total = max(1, r.epochs * steps_per_epoch)
+    if r.schedule == "step":
+        return r.lr_gamma ** (step // max(1, r.lr_step_epochs * steps_per_epoch))
+    if r.schedule == "cosine":
+        return 0.5 * (1 + math.cos(math.pi * min(step, total) / total))
+    warmup = max(1, int(0.05 * total))  # onecycle: linear warm-up from lr/25, then cosine to lr/1e4
+    if step < warmup:
+        return 0.04 + 0.96 * step / warmup
+    t = min(1.0, (step - warmup) / max(1, total - warmup))
+    return 1e-4 + (1 - 1e-4) * 0.5 * (1 + math.cos(math.pi * t))
 
 
 def _autocast(config: TrainConfig, device: torch.device):
@@ -42,30 +67,56 @@ def _autocast(config: TrainConfig, device: torch.device):
     return torch.autocast(device.type, dtype=torch.bfloat16 if config.precision == "bf16" else torch.float16)
 
 
+def _compositor(config: TrainConfig) -> PhotoCompositor | None:
+    if not config.uses_photos:
+        return None
+    from ..data.real_photos import load_photos
+
+    return PhotoCompositor(load_photos("train", max_side=480),
+                           CompositeConfig(config.photo_negatives, config.photo_backgrounds, config.photo_textures))
+
+
 def _loaders(config: TrainConfig, runtime: Runtime) -> tuple[DataLoader, AugmentedDataset, EpochSampler, DataLoader]:
     if config.recipe.batch_size % runtime.world:
         raise ValueError(f"--batch-size {config.recipe.batch_size} must be a multiple of the {runtime.world} processes")
     per_rank = config.recipe.batch_size // runtime.world
-    train = AugmentedDataset(
+    geometry = dict(resize=config.resize, canonical_focal_ratio=config.canonical_focal_ratio)
+    train_set = AugmentedDataset(
         RGBDPersonDataset(config.data, "train"),
-        Transform(TransformConfig(config.hflip, config.resize, config.crop, config.color_jitter)), config.seed)
-    if len(train) < config.recipe.batch_size:
-        raise ValueError(f"{config.data}: {len(train)} training frames, fewer than --batch-size "
+        Transform(TransformConfig(config.hflip, crop=config.crop, color_jitter=config.color_jitter, **geometry),
+                  _compositor(config)), config.seed)
+    if len(train_set) < config.recipe.batch_size:
+        raise ValueError(f"{config.data}: {len(train_set)} training frames, fewer than --batch-size "
                          f"{config.recipe.batch_size}")
-    sampler = EpochSampler(len(train), per_rank, seed=config.seed, rank=runtime.rank, world=runtime.world)
+    sampler = EpochSampler(len(train_set), per_rank, seed=config.seed, rank=runtime.rank, world=runtime.world)
     common = dict(num_workers=config.workers, pin_memory=runtime.device.type == "cuda",
                   persistent_workers=False, generator=torch.Generator())
-    train_loader = DataLoader(train, batch_size=per_rank, sampler=sampler, drop_last=True, **common)
-    val = RGBDPersonDataset(config.data, config.val_split, transform=Transform(TransformConfig(False, config.resize)))
+    train_loader = DataLoader(train_set, batch_size=per_rank, sampler=sampler, drop_last=True, **common)
+    val = RGBDPersonDataset(config.data, config.val_split, transform=Transform(TransformConfig(False, **geometry)))
     val_indices = list(range(runtime.rank, len(val), runtime.world))
     val_loader = DataLoader(torch.utils.data.Subset(val, val_indices), batch_size=per_rank, shuffle=False, **common)
-    return train_loader, train, sampler, val_loader
+    return train_loader, train_set, sampler, val_loader
 
 
-def _payload(model, optimizer, scheduler, config, epoch, step_in_epoch, global_step, best, results) -> dict:
-    return {"model": _unwrap(model).state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
-            "config": config.to_dict(), "epoch": epoch, "step_in_epoch": step_in_epoch, "global_step": global_step,
-            "best": best, "results": results, "rng": rng_state()}
+@dataclass
+class TrainState:
+    """Everything that changes while training and is restored on --resume."""
+
+    model: nn.Module  # DDP-wrapped when distributed
+    optimizer: torch.optim.Optimizer
+    scheduler: torch.optim.lr_scheduler.LambdaLR
+    scaler: torch.amp.GradScaler
+    epoch: int = 0
+    step_in_epoch: int = 0
+    global_step: int = 0
+    best: float = math.inf
+    results: dict | None = None
+
+    def payload(self, config: TrainConfig) -> dict:
+        return {"model": _unwrap(self.model).state_dict(), "optimizer": self.optimizer.state_dict(),
+                "scheduler": self.scheduler.state_dict(), "config": config.to_dict(), "epoch": self.epoch,
+                "step_in_epoch": self.step_in_epoch, "global_step": self.global_step, "best": self.best,
+                "results": self.results or {}, "rng": rng_state()}
 
 
 @dataclass
@@ -82,23 +133,31 @@ def resume_config(run: Path, epochs: int | None = None) -> TrainConfig:
     return replace(config, out=str(run), recipe=replace(config.recipe, epochs=epochs or config.recipe.epochs))
 
 
-def train(config: TrainConfig, *, resume: bool = False, progress: bool = True, stop_after_steps: int | None = None
-          ) -> TrainResult:
-    """Train (or, with `resume`, continue from RUN/last.pt) a run in `config.out`.
-
-    stop_after_steps: end early after that global step (a checkpoint is written there).
-    """
+def _check_out(config: TrainConfig, resume: bool) -> dict | None:
+    """The checkpoint to resume from (None for a fresh run); refuses mismatches and clears the
+    leftovers of a fresh run that died before its first checkpoint."""
     out = Path(config.out)
-    checkpoint = None
     if resume:
         checkpoint = load_checkpoint(out / "last.pt")
         saved = TrainConfig.from_dict(checkpoint["config"])
         if replace(saved, recipe=replace(saved.recipe, epochs=config.recipe.epochs)) != config:
             raise ValueError(f"{out / 'last.pt'}: was trained with another configuration; only the number of "
                              f"epochs can change on --resume")
-    elif (out / "last.pt").exists():
+        return checkpoint
+    if (out / "last.pt").exists():
         raise ValueError(f"{out}: holds a run already; continue it with --resume {out} or choose another --out")
-    runtime = setup(config.device)
+    leftovers = [out / name for name in RUN_FILES if (out / name).exists()]
+    if leftovers:
+        import shutil
+
+        tqdm.write(f"{out}: removing the logs of a run that stopped before its first checkpoint")
+        for path in leftovers:
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+    return None
+
+
+def restore(config: TrainConfig, runtime: Runtime, checkpoint: dict | None, steps_per_epoch: int) -> TrainState:
+    """The model, optimiser and schedule of a fresh run (from --init weights if given) or of `checkpoint`."""
     torch.manual_seed(config.seed)
     model = build(config.model, **config.model_options)
     if config.init and checkpoint is None:
@@ -107,97 +166,144 @@ def train(config: TrainConfig, *, resume: bool = False, progress: bool = True, s
         if runtime.device.type != "cuda":
             raise ValueError("--sync-bn needs CUDA (SyncBatchNorm has no CPU kernel)")
         model = nn.SyncBatchNorm.convert_sync_batchnorm(model)
-    memory_format = torch.channels_last if config.channels_last else torch.contiguous_format
-    model = model.to(runtime.device, memory_format=memory_format)
+    model = model.to(runtime.device, memory_format=_memory_format(config))
     optimizer = _optimizer(model, config)
-    scheduler = torch.optim.lr_scheduler.StepLR(optimizer, config.recipe.lr_step_epochs, config.recipe.lr_gamma)
-    epoch, step_in_epoch, global_step = 0, 0, 0
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: lr_factor(config, step, steps_per_epoch))
     higher = VAL_METRICS[config.val_metric]
-    best = -math.inf if higher else math.inf
+    state = TrainState(model, optimizer, scheduler, torch.amp.GradScaler("cuda", enabled=config.precision == "fp16"),
+                       best=-math.inf if higher else math.inf)
     if checkpoint is not None:
         model.load_state_dict(checkpoint["model"])
         optimizer.load_state_dict(checkpoint["optimizer"])
         scheduler.load_state_dict(checkpoint["scheduler"])
-        epoch, step_in_epoch = checkpoint["epoch"], checkpoint["step_in_epoch"]
-        global_step, best = checkpoint["global_step"], checkpoint["best"]
+        state.epoch, state.step_in_epoch = checkpoint["epoch"], checkpoint["step_in_epoch"]
+        state.global_step, state.best = checkpoint["global_step"], checkpoint["best"]
+        state.results = checkpoint.get("results", {})
         restore_rng(checkpoint["rng"])
     if runtime.distributed:
-        model = DistributedDataParallel(model, device_ids=[runtime.device.index] if runtime.device.type == "cuda"
-                                        else None)
-    train_loader, train_set, sampler, val_loader = _loaders(config, runtime)
-    scaler = torch.amp.GradScaler("cuda", enabled=config.precision == "fp16")
-    loss_config = LossConfig(config.depth_weight, config.seg_weight, person_depth_weight=config.person_depth_weight)
+        state.model = DistributedDataParallel(model, device_ids=[runtime.device.index]
+                                              if runtime.device.type == "cuda" else None)
+    return state
+
+
+def train_step(state: TrainState, batch: dict, config: TrainConfig, loss_config: LossConfig,
+               runtime: Runtime) -> dict[str, float]:
+    """One optimiser step on a batch; the losses, averaged across processes."""
+    image = batch["image"].to(runtime.device, non_blocking=True).contiguous(memory_format=_memory_format(config))
+    # the network predicts depth as the canonical camera would see it (scale 1 without one)
+    scale = batch["depth_scale"].to(runtime.device, non_blocking=True).view(-1, 1, 1, 1)
+    depth = batch["depth"].to(runtime.device, non_blocking=True) / scale
+    labels = batch["labels"].to(runtime.device, non_blocking=True)
+    with _autocast(config, runtime.device):
+        outputs = state.model(image)
+    losses = total_loss({k: v.float() for k, v in outputs.items()}, depth, labels, loss_config)
+    if not torch.isfinite(losses["loss"]):
+        raise FloatingPointError(f"loss became {losses['loss'].item()} at step {state.global_step}; "
+                                 f"lower --lr or use --precision fp32")
+    state.optimizer.zero_grad(set_to_none=True)
+    state.scaler.scale(losses["loss"]).backward()
+    state.scaler.step(state.optimizer)
+    state.scaler.update()
+    state.scheduler.step()
+    state.global_step += 1
+    state.step_in_epoch += 1
+    return {k: mean_across(v, runtime).item() for k, v in losses.items()}
+
+
+def validate_and_checkpoint(state: TrainState, config: TrainConfig, val_loader: DataLoader, runtime: Runtime,
+                            logger: RunLogger, progress: bool) -> None:
+    """Score the model on the validation split, log it, write RUN/last.pt, and RUN/best.pt when it improved."""
+    module = _unwrap(state.model)
+    state.results = evaluate(module, val_loader, runtime, num_classes=module.num_classes,
+                             max_depth_m=config.max_depth_m, channels_last=config.channels_last, progress=progress)
+    logger.log("val", state.epoch, state.global_step, state.results)
+    score = state.results.get(config.val_metric)
+    higher = VAL_METRICS[config.val_metric]
+    improved = score is not None and (score > state.best if higher else score < state.best)
+    if improved:
+        state.best = score
+    out = Path(config.out)
+    improved = improved or not (out / "best.pt").exists()  # a run always has a best.pt
+    if runtime.is_main:
+        save_checkpoint(out / "last.pt", state.payload(config))
+        if improved:
+            save_checkpoint(out / "best.pt", state.payload(config))
+    if runtime.is_main and progress:
+        r = state.results
+        tqdm.write(f"epoch {state.epoch}, step {state.global_step}: RMSE {_fmt(r.get('rmse'))} m, "
+                   f"δ1 {_fmt(r.get('delta1'))}, People IoU {_fmt(r.get('people_iou'))}, person distance "
+                   f"{_fmt(r.get('person_distance_rel'))}" + (" (best)" if improved else ""))
+
+
+def train_one_epoch(state: TrainState, config: TrainConfig, loaders: tuple, runtime: Runtime, logger: RunLogger,
+                    *, progress: bool, stop_after_steps: int | None) -> bool:
+    """The rest of the current epoch; False when `stop_after_steps` ended it early (checkpointed)."""
+    train_loader, train_set, sampler, val_loader = loaders
+    loss_config = LossConfig(config.depth_weight, config.seg_weight, person_depth_weight=config.person_depth_weight,
+                             depth_loss=config.depth_loss, silog_lambda=config.silog_lambda)
+    train_set.set_epoch(state.epoch)
+    sampler.set_epoch(state.epoch, state.step_in_epoch)
+    state.model.train()
+    bar = tqdm(total=sampler.batches_per_epoch(), initial=state.step_in_epoch, unit="batch",
+               desc=f"epoch {state.epoch + 1}/{config.recipe.epochs}",
+               disable=True if not (progress and runtime.is_main) else None)
+    tick = time.perf_counter()
+    try:
+        for batch in train_loader:
+            values = train_step(state, batch, config, loss_config, runtime)
+            now = time.perf_counter()
+            speed = config.recipe.batch_size / max(now - tick, 1e-9)
+            tick = now
+            lr = state.optimizer.param_groups[0]["lr"]
+            bar.set_postfix(loss=f"{values['loss']:.4f}", lr=f"{lr:.2e}", img_s=f"{speed:.1f}")
+            bar.update()
+            logger.log("train", state.epoch, state.global_step, {
+                "loss": values["loss"], "depth_loss": values["depth"], "seg_loss": values["seg"], "lr": lr,
+                "images_per_s": speed})
+            if stop_after_steps is not None and state.global_step >= stop_after_steps:
+                if runtime.is_main:
+                    save_checkpoint(Path(config.out) / "last.pt", state.payload(config))
+                return False
+            if config.val_every_steps and state.global_step % config.val_every_steps == 0 \
+                    and state.step_in_epoch < sampler.batches_per_epoch():
+                validate_and_checkpoint(state, config, val_loader, runtime, logger, progress)
+                state.model.train()
+            elif state.global_step % config.ckpt_every_steps == 0 and runtime.is_main:
+                save_checkpoint(Path(config.out) / "last.pt", state.payload(config))
+    finally:
+        bar.close()
+    state.epoch, state.step_in_epoch = state.epoch + 1, 0
+    return True
+
+
+def train(config: TrainConfig, *, resume: bool = False, progress: bool = True, stop_after_steps: int | None = None
+          ) -> TrainResult:
+    """Train (or, with `resume`, continue from RUN/last.pt) a run in `config.out`.
+
+    stop_after_steps: end early after that global step (a checkpoint is written there).
+    """
+    checkpoint = _check_out(config, resume)
+    runtime = setup(config.device)
+    loaders = _loaders(config, runtime)
+    state = restore(config, runtime, checkpoint, loaders[2].batches_per_epoch())
+    out = Path(config.out)
     if runtime.is_main:
         out.mkdir(parents=True, exist_ok=True)
         config.save(out / "config.json")
-    logger = RunLogger(out, runtime.is_main, resume_step=global_step if checkpoint is not None else None)
-    results: dict = checkpoint.get("results", {}) if checkpoint else {}
-
-    def save(name: str) -> None:
-        if runtime.is_main:
-            save_checkpoint(out / name, _payload(model, optimizer, scheduler, config, epoch, step_in_epoch,
-                                                 global_step, best, results))
-
+    logger = RunLogger(out, runtime.is_main, resume_step=state.global_step if checkpoint is not None else None)
     try:
-        while epoch < config.recipe.epochs:
-            train_set.set_epoch(epoch)
-            sampler.set_epoch(epoch, step_in_epoch)
-            model.train()
-            bar = tqdm(total=sampler.batches_per_epoch(), initial=step_in_epoch, unit="batch",
-                       desc=f"epoch {epoch + 1}/{config.recipe.epochs}",
-                       disable=True if not (progress and runtime.is_main) else None)
-            tick = time.perf_counter()
-            for batch in train_loader:
-                image = batch["image"].to(runtime.device, non_blocking=True).contiguous(memory_format=memory_format)
-                depth = batch["depth"].to(runtime.device, non_blocking=True)
-                labels = batch["labels"].to(runtime.device, non_blocking=True)
-                with _autocast(config, runtime.device):
-                    outputs = model(image)
-                losses = total_loss({k: v.float() for k, v in outputs.items()}, depth, labels, loss_config)
-                if not torch.isfinite(losses["loss"]):
-                    raise FloatingPointError(f"loss became {losses['loss'].item()} at step {global_step}; "
-                                             f"lower --lr or use --precision fp32")
-                optimizer.zero_grad(set_to_none=True)
-                scaler.scale(losses["loss"]).backward()
-                scaler.step(optimizer)
-                scaler.update()
-                global_step += 1
-                step_in_epoch += 1
-                now = time.perf_counter()
-                speed = config.recipe.batch_size / max(now - tick, 1e-9)
-                tick = now
-                values = {k: mean_across(v, runtime).item() for k, v in losses.items()}
-                lr = optimizer.param_groups[0]["lr"]
-                bar.set_postfix(loss=f"{values['loss']:.4f}", lr=f"{lr:.2e}", img_s=f"{speed:.1f}")
-                bar.update()
-                logger.log("train", epoch, global_step, {"loss": values["loss"], "depth_loss": values["depth"],
-                                                         "seg_loss": values["seg"], "lr": lr, "images_per_s": speed})
-                if global_step % config.ckpt_every_steps == 0:
-                    save("last.pt")
-                if stop_after_steps is not None and global_step >= stop_after_steps:
-                    save("last.pt")
-                    return TrainResult(_unwrap(model), results, global_step)
-            bar.close()
-            scheduler.step()
-            epoch, step_in_epoch = epoch + 1, 0
-            module = _unwrap(model)
-            results = evaluate(module, val_loader, runtime, num_classes=module.num_classes,
-                               max_depth_m=config.max_depth_m, channels_last=config.channels_last, progress=progress)
-            logger.log("val", epoch, global_step, results)
-            score = results.get(config.val_metric)
-            improved = score is not None and (score > best if higher else score < best)
-            if improved:
-                best = score
-            improved = improved or not (out / "best.pt").exists()  # a run always has a best.pt
-            save("last.pt")
-            if improved:
-                save("best.pt")
-            if runtime.is_main and progress:
-                tqdm.write(f"epoch {epoch}: RMSE {_fmt(results.get('rmse'))} m, δ1 {_fmt(results.get('delta1'))}, "
-                           f"People IoU {_fmt(results.get('people_iou'))}" + (" (best)" if improved else ""))
+        while state.epoch < config.recipe.epochs:
+            if not train_one_epoch(state, config, loaders, runtime, logger, progress=progress,
+                                   stop_after_steps=stop_after_steps):
+                break
+            validate_and_checkpoint(state, config, loaders[3], runtime, logger, progress)
     finally:
         logger.close()
-    return TrainResult(_unwrap(model), results, global_step)
+    return TrainResult(_unwrap(state.model), state.results or {}, state.global_step)
+
+
+def _memory_format(config: TrainConfig) -> torch.memory_format:
+    return torch.channels_last if config.channels_last else torch.contiguous_format
 
 
 def _unwrap(model: nn.Module) -> nn.Module:

@@ -10,12 +10,12 @@ import fcntl
 import math
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-ACTIVITIES = ("stand", "walk", "sit", "bend", "arms_up", "wave")
+ACTIVITIES = ("stand", "walk", "sit", "bend", "arms_up", "wave", "crouch", "lie")
 
 #: bone-name prefix -> body region (first match wins); everything else belongs to the head.
 _REGION_PREFIXES = (
@@ -55,6 +55,23 @@ class PersonLook:
     trousers: tuple[float, float, float]
     shorts: bool
     shoes: tuple[float, float, float]
+    checks: bool = False  # a checked shirt (with shirt_stripes as the second colour)
+    trouser_stripes: tuple[float, float, float] | None = None
+
+    @staticmethod
+    def sample_varied(rng: np.random.Generator) -> PersonLook:
+        """A look from continuous colour ranges: any skin tone between the palette's ends, any
+        clothing hue, stripes, checks and two-tone trousers (domain randomisation)."""
+        look = PersonLook.sample(rng)
+        t = rng.random() * (len(SKIN_TONES) - 1)
+        k = min(int(t), len(SKIN_TONES) - 2)
+        skin = SKIN_TONES[k] * (1 - (t - k)) + SKIN_TONES[k + 1] * (t - k)
+        colour = lambda: tuple(float(c) for c in rng.uniform(0.03, 0.97) * (  # noqa: E731
+            1 - rng.uniform(0, 0.9) * rng.random(3)))
+        return replace(look, skin=tuple(float(c) for c in skin * rng.uniform(0.9, 1.1)), shirt=colour(),
+                       shirt_stripes=colour() if rng.random() < 0.5 else None, checks=bool(rng.random() < 0.4),
+                       trousers=colour(), trouser_stripes=colour() if rng.random() < 0.15 else None,
+                       hair=tuple(float(c) for c in np.clip(np.asarray(look.hair) * rng.uniform(0.6, 1.4), 0, 1)))
 
     @staticmethod
     def sample(rng: np.random.Generator) -> PersonLook:
@@ -115,6 +132,18 @@ def pose_rotations(activity: str, phase: float) -> dict[str, tuple[float, float,
                           "lowerarm01.L": (0.0, -0.2, 0.0), "lowerarm01.R": (0.0, 0.2, 0.0)})
     elif activity == "wave":
         rotations.update({"upperarm01.R": (0.0, 1.9, 0.0), "lowerarm01.R": (0.0, 0.5 + 0.45 * s, 0.0)})
+    elif activity == "crouch":
+        rotations.update({
+            "upperleg01.L": (-1.9, 0.0, -0.15), "upperleg01.R": (-1.9, 0.0, 0.15),
+            "lowerleg01.L": (2.2, 0.0, 0.0), "lowerleg01.R": (2.2, 0.0, 0.0),
+            "spine02": (0.35 + 0.03 * s, 0.0, 0.0), "spine03": (0.2, 0.0, 0.0),
+            "upperarm01.L": (-0.6, 0.5, 0.0), "upperarm01.R": (-0.6, -0.5, 0.0),
+            "lowerarm01.L": (-0.8, 0.0, 0.0), "lowerarm01.R": (-0.8, 0.0, 0.0),
+        })
+    elif activity == "lie":  # a relaxed rest pose; the generator lays the body down on its back
+        rotations.update({"upperleg01.L": (-0.1 * s, 0.0, -0.1), "upperleg01.R": (0.0, 0.0, 0.1),
+                          "lowerleg01.L": (0.2, 0.0, 0.0), "upperarm01.L": (0.0, 1.1, 0.0),
+                          "upperarm01.R": (0.0, -1.1, 0.0)})
     return rotations
 
 
@@ -186,9 +215,13 @@ class BodyModel:
         trousers = np.isin(region, ["thighs"] + ([] if look.shorts else ["shins"]))
         colours[shirt] = look.shirt
         if look.shirt_stripes is not None:
-            stripes = shirt & (np.sin(rest[:, 2] * 2 * np.pi / (0.05 * height)) > 0.3)
-            colours[stripes] = look.shirt_stripes
+            stripes = np.sin(rest[:, 2] * 2 * np.pi / (0.05 * height)) > 0.3
+            if look.checks:
+                stripes ^= np.sin(rest[:, 0] * 2 * np.pi / (0.05 * height)) > 0.3
+            colours[shirt & stripes] = look.shirt_stripes
         colours[trousers] = look.trousers
+        if look.trouser_stripes is not None:
+            colours[trousers & (np.abs(np.abs(rest[:, 0]) - 0.12 * height * 0.5) < 0.012 * height)] = look.trouser_stripes
         colours[region == "feet"] = look.shoes
         colours[hair] = look.hair
         colours[region == "eyes"] = (0.12, 0.09, 0.07)

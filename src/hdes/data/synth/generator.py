@@ -21,15 +21,16 @@ from ..format import FORMAT, FrameRecord, depth_to_png, frame_paths, write_png, 
 from ..people import measure_people
 from ..splits import finalize
 from .bodies import BodyModel, PersonLook
-from .presets import SynthPreset, get_preset
+from .presets import SCENARIOS, SynthPreset, get_preset
 from .render import Camera, PersonMesh, render
-from .scene import FABRIC_COLOURS, Material, add_chair, sample_room
-from .sensor import camera_response
+from .scene import FABRIC_COLOURS, Material, add_chair, add_clutter, sample_room
+from .sensor import camera_effects, camera_response
 
 STATIONARY = ("stand", "sit", "bend", "arms_up", "wave")
+VARIED_STATIONARY = STATIONARY + ("crouch", "lie")
+ROOM_KINDS = ("room", "lab", "corridor")
 WALK_SPEED_M_S = (0.6, 1.4)
 STRIDE_M = 1.3  # distance of one gait cycle
-SCENARIOS = ("random", "approach")
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,10 @@ class SynthConfig:
     clean_depth: bool = False
     sequence_length: int | None = None
     scenario: str = "random"  # or "approach": one person walks up to the camera, another crosses
+    #: domain randomisation: any room kind with varied surfaces, posters, windows and clutter; camera
+    #: 0.3-2.5 m high, pitch -15..30 deg down, roll +-5 deg, hfov 45-100 deg; 1-4 people from 0.4 m,
+    #: cut by the border, crouching and lying, hard negatives beside them; camera effects
+    randomize: bool = False
 
     def __post_init__(self) -> None:
         if self.scenario not in SCENARIOS:
@@ -54,6 +59,9 @@ class SynthConfig:
         preset = get_preset(self.preset).at_size(self.width, self.height)
         if self.sequence_length:
             preset = replace(preset, sequence_length=self.sequence_length)
+        if self.randomize:
+            preset = replace(preset, room_kinds=ROOM_KINDS, people=(1, 4), person_distance_m=(0.4, 7.0),
+                             camera_height_m=(0.3, 2.5), sensor=replace(preset.sensor, min_range_m=0.3))
         return preset
 
     def identity(self) -> dict:
@@ -97,29 +105,45 @@ def _rotate_z(points: np.ndarray, yaw: float) -> np.ndarray:
 def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, sequence: int) -> SequencePlan:
     rng = np.random.default_rng([config.seed, sequence])
     kind = preset.room_kinds[rng.integers(len(preset.room_kinds))]
-    room = sample_room(rng, kind, preset.max_depth_m)
+    room = sample_room(rng, kind, preset.max_depth_m, varied=config.randomize)
     while config.scenario == "approach" and (room.length_m < 7.0 or room.width_m < 5.0):
-        room = sample_room(rng, kind, preset.max_depth_m)
-    height = float(rng.uniform(0.8, 2.2))
+        room = sample_room(rng, kind, preset.max_depth_m, varied=config.randomize)
+    height = float(rng.uniform(*preset.camera_height_m))
     yaw = float(rng.uniform(-0.25, 0.25))
     pitch = float(np.clip(math.atan2(height - 1.0, 3.5) + rng.uniform(-0.05, 0.1), 0.0, 0.45))
     cam_x = float(rng.uniform(-0.3, 0.3) * room.width_m / 2)
-    camera = Camera(preset.intrinsics(), preset.width, preset.height, (cam_x, -0.3, height), yaw, pitch)
+    intrinsics, roll = preset.intrinsics(), 0.0
+    if config.randomize:
+        pitch = float(np.clip(math.atan2(height - 1.0, 3.0) + rng.uniform(-0.2, 0.2), math.radians(-15),
+                              math.radians(30)))
+        roll = float(rng.uniform(-1, 1) * math.radians(5))
+        focal = preset.width / (2 * math.tan(math.radians(rng.uniform(45, 100)) / 2))
+        intrinsics = replace(intrinsics, fx=focal, fy=focal)
+    camera = Camera(intrinsics, preset.width, preset.height, (cam_x, -0.3, height), yaw, pitch, roll)
 
     low = config.min_people or preset.people[0]
     high = max(low, config.max_people or preset.people[1])
     count = int(rng.integers(low, high + 1))
-    hfov = 2 * math.atan(preset.width / (2 * preset.focal_px))
+    if config.randomize and config.min_people is None and config.max_people is None and rng.random() < 0.4:
+        count = 1  # single-person frames stay common
+    hfov = 2 * math.atan(preset.width / (2 * intrinsics.fx))
+    near_y = -0.3 + 0.35 if config.randomize else room.floor_y[0]
     duration = preset.sequence_length * preset.frame_dt_s
     people: list[PersonPlan] = []
     if config.scenario == "approach":
         return _approach_plan(body, rng, room, camera, duration)
     for _ in range(count):
         look = PersonLook.sample(rng)
+        stationary = VARIED_STATIONARY if config.randomize else STATIONARY
+        spread = 1.1 if config.randomize else 0.75  # > 1: some people are cut by the image border
         for _attempt in range(30):
-            activity = "walk" if rng.random() < (0.6 if kind != "room" else 0.4) else STATIONARY[rng.integers(5)]
-            distance = rng.uniform(*preset.person_distance_m)
-            lateral = rng.uniform(-0.75, 0.75) * distance * math.tan(hfov / 2)
+            activity = ("walk" if rng.random() < (0.6 if kind != "room" else 0.4)
+                        else stationary[rng.integers(len(stationary))])
+            if config.randomize:
+                distance = float(np.exp(rng.uniform(*np.log(preset.person_distance_m))))
+            else:
+                distance = rng.uniform(*preset.person_distance_m)
+            lateral = rng.uniform(-spread, spread) * distance * math.tan(hfov / 2)
             x = cam_x + distance * math.sin(yaw) + lateral * math.cos(yaw)
             y = -0.3 + distance * math.cos(yaw) - lateral * math.sin(yaw)
             speed = float(rng.uniform(*WALK_SPEED_M_S)) if activity == "walk" else 0.0
@@ -128,7 +152,7 @@ def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, seq
                 heading = -math.pi / 2 if rng.random() < 0.7 else math.pi / 2  # face the camera or away
             end = (x + speed * duration * math.cos(heading), y + speed * duration * math.sin(heading))
             inside = lambda px, py: (room.floor_x[0] <= px <= room.floor_x[1]  # noqa: E731
-                                     and room.floor_y[0] <= py <= room.floor_y[1])
+                                     and near_y <= py <= room.floor_y[1])
             if speed and not inside(*end):
                 heading += math.pi
                 end = (x + speed * duration * math.cos(heading), y + speed * duration * math.sin(heading))
@@ -143,7 +167,17 @@ def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, seq
             fabric = Material("fabric", tuple(float(c) for c in FABRIC_COLOURS[rng.integers(len(FABRIC_COLOURS))]),
                               (0.3, 0.3, 0.3), 0.05)
             add_chair(room.meshes, x, y + mirror * front, y + mirror * back, seat_h, fabric, sofa=rng.random() < 0.3)
-    return SequencePlan(room, camera, people, float(rng.uniform(0.8, 1.3)), rng.uniform(0, 2 * math.pi, 6))
+    if not config.randomize:
+        return SequencePlan(room, camera, people, float(rng.uniform(0.8, 1.3)), rng.uniform(0, 2 * math.pi, 6))
+    for person in people:  # hard negatives: objects and furniture standing beside people
+        if person.speed_m_s == 0 and rng.random() < 0.5:
+            side = rng.choice([-1.0, 1.0]) * rng.uniform(0.55, 0.9)
+            add_clutter(rng, room.meshes, person.start_xy[0] + side, person.start_xy[1] + rng.uniform(-0.3, 0.3))
+    if people and rng.random() < 0.3:  # an occluder between the camera and someone
+        target = people[int(rng.integers(len(people)))].start_xy
+        share = rng.uniform(0.4, 0.7)
+        add_clutter(rng, room.meshes, cam_x + share * (target[0] - cam_x), -0.3 + share * (target[1] + 0.3))
+    return SequencePlan(room, camera, people, float(rng.uniform(0.5, 1.8)), rng.uniform(0, 2 * math.pi, 6))
 
 
 def _approach_plan(body: BodyModel, rng: np.random.Generator, room, camera: Camera, duration: float
@@ -170,7 +204,11 @@ def frame_people(body: BodyModel, plan: SequencePlan, t: float) -> list[PersonMe
         x += person.speed_m_s * t * math.cos(person.heading)
         y += person.speed_m_s * t * math.sin(person.heading)
         phase = (person.phase0 + (person.speed_m_s * t / STRIDE_M if person.speed_m_s else 0.3 * t)) % 1.0
-        vertices = _rotate_z(body.posed(person.look, person.activity, phase), _facing_yaw(person.heading))
+        vertices = body.posed(person.look, person.activity, phase)
+        if person.activity == "lie":  # on the floor, on the back: the front (-y) turns up, the head along +y
+            vertices = np.stack([vertices[:, 0], vertices[:, 2], -vertices[:, 1]], 1)
+            vertices[:, 2] -= vertices[:, 2].min()
+        vertices = _rotate_z(vertices, _facing_yaw(person.heading))
         vertices += np.array([x, y, 0.0], np.float32)
         meshes.append(PersonMesh(vertices, body.faces, person.colours))
     return meshes
@@ -183,7 +221,7 @@ def moved_camera(plan: SequencePlan, t: float) -> Camera:
     return Camera(c.intrinsics, c.width, c.height,
                   (x + 0.02 * math.sin(0.9 * t + a[0]), y + 0.02 * math.sin(0.7 * t + a[1]),
                    z + 0.01 * math.sin(1.1 * t + a[2])),
-                  c.yaw + 0.017 * math.sin(0.8 * t + a[3]), c.pitch + 0.009 * math.sin(0.6 * t + a[4]))
+                  c.yaw + 0.017 * math.sin(0.8 * t + a[3]), c.pitch + 0.009 * math.sin(0.6 * t + a[4]), c.roll)
 
 
 class FrameRenderer:
@@ -208,18 +246,23 @@ class FrameRenderer:
         t = step * preset.frame_dt_s
         camera = moved_camera(plan, t)
         people = frame_people(self.body, plan, t)
-        rendering = render(camera, plan.room.meshes, plan.room.lights, plan.room.light_power, people)
+        rendering = render(camera, plan.room.meshes, plan.room.lights, plan.room.light_power, people,
+                           light_tints=plan.room.light_tints)
         rng = np.random.default_rng([self.config.seed, sequence, step, 1])
         exact = preset.sensor.clean(rendering.depth_m)
         depth = exact if self.config.clean_depth else preset.sensor.measure(rendering.depth_m, rendering.albedo, rng)
         rgb = camera_response(rendering.rgb, rng, plan.exposure)
+        if self.config.randomize:
+            rgb = camera_effects(rgb, rng)
         activities = {str(i): p.activity for i, p in enumerate(plan.people, start=1)}
         record = FrameRecord(
             frame=f"{index:06d}", sequence=f"{preset.name}-{self.config.seed}-{sequence:05d}",
             width=preset.width, height=preset.height, intrinsics=camera.intrinsics,
             people=measure_people(exact, rendering.instance, camera.intrinsics),
             extra={"synthetic": True, "room": plan.room.kind, "activities": activities,
-                   "camera_height_m": round(camera.position[2], 4)},
+                   "camera_height_m": round(camera.position[2], 4),
+                   "camera_pitch_deg": round(math.degrees(camera.pitch), 3),
+                   "camera_roll_deg": round(math.degrees(camera.roll), 3)},
         )
         return rgb, depth, rendering.instance, record
 

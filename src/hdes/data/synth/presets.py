@@ -8,6 +8,10 @@ from ...cameras import CAMERAS
 from ..format import Intrinsics
 from .sensor import DepthSensor
 
+#: what the people do: "random" placement and activities, or "approach" (one walks up to the camera,
+#: another crosses the room)
+SCENARIOS = ("random", "approach")
+
 
 @dataclass(frozen=True)
 class SynthPreset:
@@ -20,6 +24,7 @@ class SynthPreset:
     room_kinds: tuple[str, ...]
     sensor: DepthSensor
     person_distance_m: tuple[float, float] = (1.0, 4.5)
+    camera_height_m: tuple[float, float] = (0.8, 2.2)
     sequence_length: int = 20
     frame_dt_s: float = 0.1
 
@@ -46,6 +51,10 @@ PRESETS: dict[str, SynthPreset] = {
     "epfl": SynthPreset(*_camera("epfl"), (1, 5), ("lab", "corridor"),
                         DepthSensor(max_range_m=CAMERAS["epfl"].max_depth_m, noise_base_m=0.001, noise_quad=0.0008),
                         person_distance_m=(1.5, 7.0)),
+    # a robot's camera: 30-70 cm above the floor, 90 deg wide, 1-3 people in rooms, labs and corridors
+    "robot": SynthPreset(*_camera("robot"), (1, 3), ("room", "lab", "corridor"),
+                         DepthSensor(min_range_m=0.3, max_range_m=CAMERAS["robot"].max_depth_m),
+                         person_distance_m=(0.6, 6.0), camera_height_m=(0.3, 0.7)),
 }
 
 

@@ -14,7 +14,8 @@ from .scene import SceneMeshes, shade_material
 
 @dataclass(frozen=True)
 class Camera:
-    """Pinhole camera: position (m, world), yaw about z (0 looks along +y), pitch down (rad)."""
+    """Pinhole camera: position (m, world), yaw about z (0 looks along +y), pitch down and roll
+    (clockwise as seen from behind the camera) in radians."""
 
     intrinsics: Intrinsics
     width: int
@@ -22,6 +23,7 @@ class Camera:
     position: tuple[float, float, float]
     yaw: float
     pitch: float
+    roll: float = 0.0
 
     def rotation(self) -> np.ndarray:
         """(3, 3) camera-to-world: columns are the camera's x (right), y (down), z (forward)."""
@@ -29,6 +31,8 @@ class Camera:
         forward = np.array([sy * cp, cy * cp, -sp])
         right = np.array([cy, -sy, 0.0])
         down = np.cross(forward, right)
+        cr, sr = np.cos(self.roll), np.sin(self.roll)
+        right, down = cr * right + sr * down, cr * down - sr * right
         return np.stack([right, down, forward], axis=1).astype(np.float32)
 
     def rays(self) -> np.ndarray:
@@ -63,8 +67,12 @@ def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def render(camera: Camera, room_meshes: SceneMeshes, lights: np.ndarray, light_power: np.ndarray,
-           people: list[PersonMesh], ambient: float = 0.45) -> Rendering:
-    """Cast one ray per pixel, shade with point lights (shadows from the strongest) and ambient light."""
+           people: list[PersonMesh], ambient: float = 0.45, light_tints: np.ndarray | None = None) -> Rendering:
+    """Cast one ray per pixel, shade with point lights (shadows from the strongest) and ambient light.
+
+    light_tints: (L, 3) RGB colour of each light (white when None); emissive materials (windows)
+    shine with their own albedo times their `emission` and ignore the lights.
+    """
     scene = rtcs.EmbreeScene()
     room_triangles, room_materials = room_meshes.concatenated()
     TriangleMesh(scene, room_triangles)
@@ -81,6 +89,7 @@ def render(camera: Camera, room_meshes: SceneMeshes, lights: np.ndarray, light_p
     normals = np.zeros((n, 3), np.float32)
 
     on_room = valid & (geometry == 0)
+    emission = np.zeros(n, np.float32)
     if on_room.any():
         material = room_materials[primitive[on_room]]
         idx = np.flatnonzero(on_room)
@@ -89,6 +98,7 @@ def render(camera: Camera, room_meshes: SceneMeshes, lights: np.ndarray, light_p
         for m in np.unique(material):
             sel = idx[material == m]
             albedo[sel] = shade_material(room_meshes.materials[m], points[sel])
+            emission[sel] = room_meshes.materials[m].emission
     instance = np.zeros(n, np.uint8)
     for k, person in enumerate(people, start=1):
         on_person = valid & (geometry == k)
@@ -106,9 +116,10 @@ def render(camera: Camera, room_meshes: SceneMeshes, lights: np.ndarray, light_p
     # normals face the camera
     flip = (normals * directions).sum(1) > 0
     normals[flip] *= -1
-    radiance = np.full(n, ambient, np.float32)
+    tints = np.ones((len(lights), 3), np.float32) if light_tints is None else np.asarray(light_tints, np.float32)
+    radiance = np.full((n, 3), ambient, np.float32) * tints.mean(0)
     strongest = int(np.argmax(light_power))
-    for index, (light, power) in enumerate(zip(lights, light_power)):
+    for index, (light, power, tint) in enumerate(zip(lights, light_power, tints)):
         to_light = light[None] - points
         distance = np.linalg.norm(to_light, axis=1)
         to_light /= np.maximum(distance[:, None], 1e-6)
@@ -120,8 +131,8 @@ def render(camera: Camera, room_meshes: SceneMeshes, lights: np.ndarray, light_p
             blocked = np.zeros(n, bool)
             blocked[np.flatnonzero(lit)] = (shadow["geomID"] >= 0) & (shadow["tfar"] < distance[lit] - 1e-2)
             diffuse = np.where(blocked, 0.25 * diffuse, diffuse)  # soft: bounce light fills shadows
-        radiance += diffuse
-    colour = albedo * radiance[:, None]
+        radiance += diffuse[:, None] * tint
+    colour = np.where(emission[:, None] > 0, albedo * emission[:, None], albedo * radiance)
     h, w = camera.height, camera.width
     return Rendering(
         rgb=colour.reshape(h, w, 3), depth_m=np.where(valid, t, 0.0).astype(np.float32).reshape(h, w),

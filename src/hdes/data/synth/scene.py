@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 #: material kind -> how `shade_material` paints it
-MATERIAL_KINDS = ("planks", "tiles", "carpet", "paint", "wood", "fabric", "metal")
+MATERIAL_KINDS = ("planks", "tiles", "carpet", "paint", "wood", "fabric", "metal", "wallpaper", "brick",
+                  "concrete", "poster", "window")
 
 WALL_PAINTS = np.array([(235, 230, 220), (220, 225, 230), (200, 210, 190), (240, 225, 200), (190, 200, 215),
                         (225, 205, 190), (245, 245, 245), (180, 175, 170)], np.float32) / 255
@@ -28,6 +29,10 @@ class Material:
     colour: tuple[float, float, float]
     accent: tuple[float, float, float]
     scale_m: float = 0.2
+    emission: float = 0.0  # > 0: shines with albedo x emission, unlit (windows)
+    #: posters and windows: the picture's plane, as (axis u, axis v), lower corner (u, v) and size (m)
+    plane: tuple[tuple[int, int], tuple[float, float], tuple[float, float]] | None = None
+    seed: int = 0  # posters and windows: their picture
 
 
 @dataclass
@@ -64,6 +69,7 @@ class Room:
     floor_y: tuple[float, float]
     lights: np.ndarray  # (L, 3) point-light positions
     light_power: np.ndarray  # (L,)
+    light_tints: np.ndarray | None = None  # (L, 3) RGB colour of each light; None = white
 
 
 def _pick(rng: np.random.Generator, palette: np.ndarray, jitter: float = 0.1) -> tuple[float, float, float]:
@@ -99,8 +105,12 @@ def add_chair(meshes: SceneMeshes, x: float, y_front: float, y_back: float, seat
                    material)
 
 
-def sample_room(rng: np.random.Generator, kind: str, max_depth_m: float) -> Room:
-    """A room of `kind` with walls, floor, ceiling, furniture along the walls and ceiling lights."""
+def sample_room(rng: np.random.Generator, kind: str, max_depth_m: float, varied: bool = False) -> Room:
+    """A room of `kind` with walls, floor, ceiling, furniture along the walls and ceiling lights.
+
+    varied: domain randomisation: wallpaper, brick and concrete, posters, windows, doors, clutter,
+    several tinted lights (drawn after everything else, so `varied=False` rooms stay as they were).
+    """
     if kind == "corridor":
         width, length = rng.uniform(2.2, 3.4), rng.uniform(12.0, 20.0)
     elif kind == "lab":
@@ -164,7 +174,137 @@ def sample_room(rng: np.random.Generator, kind: str, max_depth_m: float) -> Room
                         y0 + (i + 0.5) * length / n_lights if kind == "corridor" else rng.uniform(1.0, length * 0.6),
                         height - 0.15) for i in range(n_lights)], np.float32)
     power = rng.uniform(6.0, 14.0, n_lights).astype(np.float32)
-    return Room(kind, width, length, height, meshes, (x0 + margin, x1 - margin), (0.8, y1 - margin), lights, power)
+    tints = np.ones((n_lights, 3), np.float32)
+    if varied:
+        walls = _vary_surfaces(rng, meshes, (x0, x1, y0, y1, height))
+        _decorate_walls(rng, meshes, walls, (x0, x1, y0, y1, height))
+        for _ in range(int(rng.integers(2, 9))):
+            _clutter_item(rng, meshes, float(rng.uniform(x0 + 0.3, x1 - 0.3)), float(rng.uniform(y0 + 1.5, y1 - 0.3)))
+        n_extra = int(rng.integers(0, 3))
+        extra = np.array([(rng.uniform(x0 + 0.5, x1 - 0.5), rng.uniform(0.5, length * 0.8),
+                           rng.uniform(1.0, height - 0.1)) for _ in range(n_extra)], np.float32).reshape(-1, 3)
+        lights = np.concatenate([lights, extra])
+        power = np.concatenate([power * rng.uniform(0.3, 2.0), rng.uniform(2.0, 10.0, n_extra)]).astype(np.float32)
+        kelvin = rng.uniform(2700, 6500, len(lights))
+        tints = np.stack([_tint(k) for k in kelvin]).astype(np.float32)
+    return Room(kind, width, length, height, meshes, (x0 + margin, x1 - margin), (0.8, y1 - margin), lights, power,
+                tints)
+
+
+def _tint(kelvin: float) -> np.ndarray:
+    """Approximate RGB of a light of colour temperature `kelvin`, normalised to mean 1."""
+    t = (kelvin - 2700) / 3800  # 0 warm .. 1 daylight
+    rgb = np.array([1.0, 0.78 + 0.2 * t, 0.55 + 0.45 * t])
+    return rgb / rgb.mean()
+
+
+def _random_colour(rng: np.random.Generator, saturation: float = 0.6) -> tuple[float, float, float]:
+    """A random colour: any hue, saturation up to `saturation`, mid to bright value."""
+    hue, sat, val = rng.random(), rng.uniform(0, saturation), rng.uniform(0.25, 0.95)
+    rgb = val * (1 - sat * np.clip(np.abs((hue * 6 + np.array([0, 4, 2])) % 6 - 3) - 1, 0, 1)[::-1])
+    return tuple(float(c) for c in rgb)
+
+
+def _vary_surfaces(rng: np.random.Generator, meshes: SceneMeshes, bounds) -> list[int]:
+    """Repaint floor and walls with random patterns; returns the material indices of the walls."""
+    floor = Material(("planks", "tiles", "carpet", "concrete")[rng.integers(4)], _random_colour(rng, 0.4),
+                     _random_colour(rng, 0.4), float(rng.uniform(0.1, 0.6)))
+    meshes.materials[0] = floor
+    walls = [2, 3, 4, 5]
+    for index in walls:
+        kind = ("paint", "wallpaper", "brick", "concrete", "wallpaper", "paint")[rng.integers(6)]
+        meshes.materials[index] = Material(kind, _random_colour(rng, 0.5), _random_colour(rng, 0.7),
+                                           float(rng.uniform(0.05, 0.4)), seed=int(rng.integers(1 << 30)))
+    return walls
+
+
+def _decorate_walls(rng: np.random.Generator, meshes: SceneMeshes, walls: list[int], bounds) -> None:
+    """Posters and framed pictures, windows with a bright outside, doors: on the side and far walls."""
+    x0, x1, y0, y1, height = bounds
+    for _ in range(int(rng.integers(1, 6))):
+        side = int(rng.integers(3))  # 0 left, 1 right, 2 far
+        w, h = float(rng.uniform(0.3, 1.6)), float(rng.uniform(0.3, 1.3))
+        kind = ("poster", "poster", "window", "door")[rng.integers(4)]
+        if kind == "door":
+            w, h = float(rng.uniform(0.8, 1.0)), float(rng.uniform(1.95, 2.15))
+        bottom = 0.0 if kind == "door" else float(rng.uniform(0.6, max(0.61, height - h - 0.2)))
+        if side == 2:
+            u0 = float(rng.uniform(x0 + 0.1, max(x0 + 0.11, x1 - w - 0.1)))
+            lo, hi, plane = (u0, y1 - 0.02, bottom), (u0 + w, y1, bottom + h), ((0, 2), (u0, bottom), (w, h))
+        else:
+            u0 = float(rng.uniform(y0 + 0.5, max(y0 + 0.51, y1 - w - 0.1)))
+            x = x0 if side == 0 else x1 - 0.02
+            lo, hi, plane = (x, u0, bottom), (x + 0.02, u0 + w, bottom + h), ((1, 2), (u0, bottom), (w, h))
+        if kind == "door":
+            meshes.add_box(lo, hi, Material("wood", _random_colour(rng, 0.4), _random_colour(rng), 0.3))
+            continue
+        meshes.add_box(lo, hi, Material(kind, _random_colour(rng, 0.9), _random_colour(rng, 0.9), 0.1,
+                                        emission=float(rng.uniform(1.2, 3.0)) if kind == "window" else 0.0,
+                                        plane=plane, seed=int(rng.integers(1 << 30))))
+
+
+def _clutter_item(rng: np.random.Generator, meshes: SceneMeshes, x: float, y: float) -> None:
+    """One free-standing object at (x, y): boxes, bags, plants, lamps, screens on tables, chairs, coat racks."""
+    item = ("box", "bag", "plant", "lamp", "screen", "chair", "rack", "shelf")[rng.integers(8)]
+    colour = Material(("fabric", "wood", "metal", "paint")[rng.integers(4)], _random_colour(rng, 0.8),
+                      _random_colour(rng, 0.8), float(rng.uniform(0.05, 0.3)))
+    if item == "box":
+        w, d, h = rng.uniform(0.2, 0.7, 3)
+        meshes.add_box((x - w / 2, y - d / 2, 0), (x + w / 2, y + d / 2, h), colour)
+        if rng.random() < 0.5:  # a stack
+            meshes.add_box((x - w / 3, y - d / 3, h), (x + w / 3, y + d / 3, h + rng.uniform(0.15, 0.4)), colour)
+    elif item == "bag":
+        w, d, h = rng.uniform(0.25, 0.5), rng.uniform(0.15, 0.3), rng.uniform(0.3, 0.6)
+        meshes.add_box((x - w / 2, y - d / 2, 0), (x + w / 2, y + d / 2, h), colour)
+        meshes.add_box((x - w / 4, y - 0.01, h), (x + w / 4, y + 0.01, h + 0.12), colour)
+    elif item == "plant":
+        pot = Material("paint", _random_colour(rng, 0.5), _random_colour(rng), 0.1)
+        meshes.add_box((x - 0.15, y - 0.15, 0), (x + 0.15, y + 0.15, 0.35), pot)
+        leaf = Material("fabric", (0.15 + 0.2 * rng.random(), 0.35 + 0.3 * rng.random(), 0.1 + 0.15 * rng.random()),
+                        (0.1, 0.3, 0.1), 0.02)
+        for _ in range(int(rng.integers(4, 9))):
+            cx, cy, cz = x + rng.uniform(-0.3, 0.3), y + rng.uniform(-0.3, 0.3), rng.uniform(0.4, 1.5)
+            s = rng.uniform(0.08, 0.25)
+            meshes.add_box((cx - s, cy - s, cz - s / 2), (cx + s, cy + s, cz + s / 2), leaf)
+    elif item == "lamp":
+        h = rng.uniform(1.2, 1.8)
+        meshes.add_box((x - 0.15, y - 0.15, 0), (x + 0.15, y + 0.15, 0.03), colour)
+        meshes.add_box((x - 0.015, y - 0.015, 0), (x + 0.015, y + 0.015, h), colour)
+        meshes.add_box((x - 0.2, y - 0.2, h), (x + 0.2, y + 0.2, h + 0.25),
+                       Material("fabric", _random_colour(rng, 0.3), _random_colour(rng), 0.05))
+    elif item == "screen":
+        wood = Material("wood", _random_colour(rng, 0.4), _random_colour(rng), 0.2)
+        _table(meshes, x, y, 1.2, 0.6, 0.75, wood)
+        meshes.add_box((x - 0.3, y - 0.02, 0.8), (x + 0.3, y + 0.02, 1.15), Material("metal", (0.05, 0.05, 0.06),
+                                                                                       (0.1, 0.1, 0.12), 0.3))
+        meshes.add_box((x - 0.03, y - 0.03, 0.75), (x + 0.03, y + 0.03, 0.8), colour)
+    elif item == "chair":
+        seat = float(rng.uniform(0.42, 0.5))
+        front = float(rng.choice([-1.0, 1.0]))
+        add_chair(meshes, x, y + 0.22 * front, y - 0.22 * front, seat, colour, sofa=False)
+    elif item == "rack":  # a coat rack with coats: tall, thin, person-sized
+        meshes.add_box((x - 0.025, y - 0.025, 0), (x + 0.025, y + 0.025, 1.8), colour)
+        coat = Material("fabric", _random_colour(rng, 0.6), _random_colour(rng), 0.05)
+        for _ in range(int(rng.integers(1, 4))):
+            ox, oy = rng.uniform(-0.15, 0.15, 2)
+            meshes.add_box((x + ox - 0.2, y + oy - 0.1, rng.uniform(0.6, 1.0)), (x + ox + 0.2, y + oy + 0.1, 1.7), coat)
+    else:  # a free-standing shelf with objects on it
+        w, d, h = rng.uniform(0.6, 1.2), rng.uniform(0.3, 0.45), rng.uniform(1.0, 2.0)
+        levels = np.linspace(0.0, h, int(rng.integers(3, 6)))
+        for level in levels:
+            meshes.add_box((x - w / 2, y - d / 2, level), (x + w / 2, y + d / 2, level + 0.03), colour)
+            for _ in range(int(rng.integers(0, 5))):
+                ox, ow = rng.uniform(-w / 2 + 0.05, w / 2 - 0.15), rng.uniform(0.05, 0.15)
+                meshes.add_box((x + ox, y - d / 3, level + 0.03), (x + ox + ow, y + d / 3,
+                                                                   level + 0.03 + rng.uniform(0.08, 0.3)),
+                               Material("paint", _random_colour(rng, 0.9), _random_colour(rng), 0.1))
+        for sx in (-1, 1):
+            meshes.add_box((x + sx * w / 2 - 0.015, y - d / 2, 0), (x + sx * w / 2 + 0.015, y + d / 2, h), colour)
+
+
+def add_clutter(rng: np.random.Generator, meshes: SceneMeshes, x: float, y: float) -> None:
+    """A free-standing object at (x, y) (public: the generator puts hard negatives beside people)."""
+    _clutter_item(rng, meshes, x, y)
 
 
 def _hash(p: np.ndarray) -> np.ndarray:
@@ -203,6 +343,63 @@ def shade_material(material: Material, points: np.ndarray) -> np.ndarray:
     elif material.kind == "fabric":
         weave = 0.5 + 0.5 * np.sin(points[:, 0:1] * 600) * np.sin(points[:, 2:3] * 600)
         colour = base * (0.88 + 0.08 * weave + 0.08 * fine)
+    elif material.kind == "wallpaper":
+        u = points[:, 0] + points[:, 1]
+        motif = _hash(np.array([[material.seed % 97, material.seed % 89, 1]], np.float32))[0]
+        stripes = np.sin(u / s * np.pi) > (motif - 0.5)
+        dots = (np.sin(u / (0.5 * s) * np.pi) * np.sin(points[:, 2] / (0.5 * s) * np.pi)) > 0.6 + 0.3 * motif
+        pattern = (stripes ^ dots) if motif > 0.5 else stripes
+        colour = np.where(pattern[:, None], base, accent) * (0.97 + 0.03 * fine)
+    elif material.kind == "brick":
+        course = np.floor(points[:, 2] / 0.075)
+        along = points[:, 0] + points[:, 1] + 0.11 * (course % 2)
+        brick = np.floor(along / 0.22)
+        tone = _hash(np.stack([brick, course, brick * 0 + 3], -1))[:, None]
+        mortar = ((points[:, 2] / 0.075 - course) < 0.12) | ((along / 0.22 - brick) < 0.05)
+        colour = np.where(mortar[:, None], 0.5 * accent + 0.4, base * (0.75 + 0.4 * tone))
+    elif material.kind == "concrete":
+        coarse = _hash(np.floor(points / 0.3))[:, None]
+        mid = _hash(np.floor(points / 0.05) + 7)[:, None]
+        colour = base * (0.82 + 0.12 * coarse + 0.08 * mid + 0.06 * fine)
+    elif material.kind in ("poster", "window"):
+        colour = _picture(material, points)
     else:  # metal
         colour = base * (0.9 + 0.1 * fine)
     return np.clip(colour, 0, 1).astype(np.float32)
+
+
+def _picture(material: Material, points: np.ndarray) -> np.ndarray:
+    """A procedural picture in the material's plane: a gradient with random shapes, stripes and text
+    lines (posters), or a sky over a skyline of buildings and trees (windows); (N, 3) albedo."""
+    (iu, iv), (u0, v0), (w, h) = material.plane
+    u = np.clip((points[:, iu] - u0) / w, 0, 1)
+    v = np.clip((points[:, iv] - v0) / h, 0, 1)  # 0 bottom, 1 top
+    rng = np.random.default_rng(material.seed)
+    base, accent = np.asarray(material.colour, np.float32), np.asarray(material.accent, np.float32)
+    if material.kind == "window":
+        sky = np.array([0.55, 0.7, 0.95]) * (0.8 + 0.4 * v[:, None])
+        colour = np.broadcast_to(sky, (len(u), 3)).astype(np.float32).copy()
+        for _ in range(int(rng.integers(2, 7))):
+            left, width, top = rng.random(), rng.uniform(0.1, 0.4), rng.uniform(0.2, 0.8)
+            inside = (u > left) & (u < left + width) & (v < top)
+            tone = rng.choice([np.array([0.3, 0.45, 0.2]), rng.uniform(0.3, 0.8, 3)])
+            colour[inside] = tone * (0.8 + 0.2 * np.sin(v[inside] * 60) ** 2)[:, None]
+        edge = (u < 0.03) | (u > 0.97) | (v < 0.03) | (v > 0.97) | (np.abs(u - 0.5) < 0.01)
+        colour[edge] = 0.9
+        return colour
+    colour = base * (1 - v[:, None]) + accent * v[:, None]
+    for _ in range(int(rng.integers(2, 8))):
+        shape, cu, cv, r = rng.integers(3), rng.random(), rng.random(), rng.uniform(0.05, 0.4)
+        fill = rng.random(3)
+        if shape == 0:
+            inside = (u - cu) ** 2 + (v - cv) ** 2 < r * r
+        elif shape == 1:
+            inside = (np.abs(u - cu) < r) & (np.abs(v - cv) < r * rng.uniform(0.3, 1.5))
+        else:
+            inside = (np.sin((u * rng.uniform(-1, 1) + v) * rng.uniform(10, 40)) > 0.5) & (np.abs(v - cv) < r)
+        colour[inside] = fill
+    text = (np.abs(v - 0.12) < 0.06) & (np.sin(u * 180) > 0) & (u > 0.1) & (u < 0.9)
+    colour[text] = 1 - base
+    frame = (u < 0.025) | (u > 0.975) | (v < 0.025) | (v > 0.975)
+    colour[frame] = accent * 0.4
+    return colour.astype(np.float32)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 
@@ -60,3 +61,32 @@ def camera_response(radiance: np.ndarray, rng: np.random.Generator, exposure: fl
     exposed = 1.0 - np.exp(-radiance * gain)
     exposed = exposed + rng.standard_normal(exposed.shape) * 0.012
     return (np.clip(exposed, 0, 1) ** (1 / 2.2) * 255 + 0.5).astype(np.uint8)
+
+
+def camera_effects(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Random camera effects on (H, W, 3) uint8 RGB: white balance, vignetting, defocus or motion
+    blur, sensor noise and JPEG artefacts (each with its own probability) -> (H, W, 3) uint8."""
+    image = rgb.astype(np.float32) / 255.0
+    h, w = image.shape[:2]
+    image *= rng.uniform(0.85, 1.15, 3).astype(np.float32)  # white balance
+    if rng.random() < 0.5:
+        y, x = np.mgrid[0:h, 0:w].astype(np.float32)
+        r2 = ((x - w / 2) / (w / 2)) ** 2 + ((y - h / 2) / (h / 2)) ** 2
+        image *= (1 - rng.uniform(0.1, 0.45) * r2 / 2)[..., None]
+    blur = rng.random()
+    if blur < 0.25:  # defocus
+        image = cv2.GaussianBlur(image, (0, 0), float(rng.uniform(0.5, 1.5)))
+    elif blur < 0.45:  # motion along a random direction
+        length = int(rng.integers(3, 8))
+        kernel = np.zeros((length, length), np.float32)
+        angle = rng.uniform(0, np.pi)
+        for t in np.linspace(-0.5, 0.5, 2 * length):
+            kernel[int(round((length - 1) / 2 + t * (length - 1) * np.sin(angle))),
+                   int(round((length - 1) / 2 + t * (length - 1) * np.cos(angle)))] = 1
+        image = cv2.filter2D(image, -1, kernel / kernel.sum())
+    image += rng.standard_normal(image.shape).astype(np.float32) * rng.uniform(0.0, 0.03)
+    out = (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
+    if rng.random() < 0.5:
+        _, encoded = cv2.imencode(".jpg", out[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(30, 90))])
+        out = np.ascontiguousarray(cv2.imdecode(encoded, cv2.IMREAD_COLOR)[..., ::-1])
+    return out

@@ -1,0 +1,31 @@
+"""Canonical-camera depth (as in Metric3D): one network for cameras of any focal length.
+
+A network sees pixels, not lenses: a person 3 m away through a 100 deg lens looks like a person
+about 6 m away through a 63 deg one. So the network is trained to predict depth *as the
+canonical camera would see it*, the target being depth_m / scale, and its output is brought
+back to metres with the real camera's focal length:
+
+    scale = (fx_px / width_px) / canonical_focal_ratio        metric depth = network depth * scale
+
+Focal lengths are taken per image width, so resizing a frame does not change the scale.
+"""
+
+from __future__ import annotations
+
+from .cameras import CAMERAS, DEFAULT_CAMERA
+
+
+def camera_focal_ratio(name: str = DEFAULT_CAMERA) -> float:
+    """fx / width of a camera of the table (the shipped model's canonical camera by default)."""
+    camera = CAMERAS[name]
+    return camera.focal_px / camera.width
+
+
+def depth_scale(fx_px: float, width_px: float, canonical_focal_ratio: float | None) -> float:
+    """Metres per unit of network depth for a frame `width_px` wide with focal length `fx_px`;
+    1 for a model trained without a canonical camera (canonical_focal_ratio None)."""
+    if canonical_focal_ratio is None:
+        return 1.0
+    if not (fx_px > 0 and width_px > 0):
+        raise ValueError(f"focal length {fx_px} px and width {width_px} px must be positive")
+    return (fx_px / width_px) / canonical_focal_ratio
