@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .format import (DEPTH_SCALE_MM, IGNORE_LABEL, SPLITS, DatasetError, frame_paths, read_index, read_mask,
-                     read_meta, read_png, read_rgb, read_split)
+from .format import (DEPTH_SCALE_MM, IGNORE_LABEL, SPLITS, DatasetError, FrameRecord, frame_paths, read_index,
+                     read_mask, read_meta, read_png, read_rgb, read_split)
 
 #: a millimetre depth map whose median valid value is below this (mm) is in metres or centimetres
 METRES_BELOW_MM = 30
@@ -43,11 +43,23 @@ class DatasetReport:
         ]
 
 
-def check_depth_units(path: Path, depth_mm: np.ndarray) -> None:
-    """Raise if a depth PNG looks like metres or centimetres instead of millimetres."""
+#: how far (m) a depth may pass the dataset's declared max_depth_m (rounding, sensor jitter)
+MAX_DEPTH_TOLERANCE_M = 0.01
+#: frames whose depth units `check_depth_sample` reads when a dataset is opened
+DEPTH_SAMPLE_FRAMES = 16
+
+
+def check_depth_units(path: Path, depth_mm: np.ndarray, max_depth_m: float | None = None) -> None:
+    """Raise if a depth PNG looks like metres or centimetres instead of millimetres, or goes beyond
+    the dataset's declared max_depth_m (depth in 0.1 mm looks like that)."""
     valid = depth_mm[depth_mm > 0]
     if valid.size == 0:
         return
+    deepest_m = float(valid.max()) / DEPTH_SCALE_MM
+    if max_depth_m is not None and deepest_m > max_depth_m + MAX_DEPTH_TOLERANCE_M:
+        raise DatasetError(f"{path}: depth up to {deepest_m:.3f} m, beyond the dataset's max_depth_m "
+                           f"{max_depth_m:g} m (dataset.json); depth PNGs hold millimetres: re-import with "
+                           f"--depth-scale (0.1 for tenths of a millimetre)")
     median = float(np.median(valid))
     if median < METRES_BELOW_MM:
         raise DatasetError(f"{path}: depth looks like metres (median {median:.0f}); store millimetres "
@@ -57,10 +69,29 @@ def check_depth_units(path: Path, depth_mm: np.ndarray) -> None:
                            f"(x10) or import with --depth-scale")
 
 
+def _declared_max_depth_m(meta: dict) -> float | None:
+    value = meta.get("max_depth_m")
+    return None if value is None else float(value)
+
+
+def check_depth_sample(root: Path, meta: dict, records: list[FrameRecord]) -> None:
+    """The depth-unit checks of `hdes data check` on up to DEPTH_SAMPLE_FRAMES frames spread over
+    `records`, the first one included: train and eval refuse wrong units before they start."""
+    if not records:
+        return
+    picks = np.unique(np.linspace(0, len(records) - 1, min(DEPTH_SAMPLE_FRAMES, len(records))).round().astype(int))
+    for index in picks:
+        path = frame_paths(root, records[index].frame)["depth"]
+        depth = read_png(path)
+        if depth.dtype != np.uint16:
+            raise DatasetError(f"{path}: depth must be a 16-bit PNG in millimetres, got {depth.dtype}")
+        check_depth_units(path, depth, _declared_max_depth_m(meta))
+
+
 def check_dataset(root: Path, progress: bool = True) -> DatasetReport:
     """Read every frame; raise DatasetError naming the first broken file."""
     root = Path(root)
-    read_meta(root)
+    meta = read_meta(root)
     records = read_index(root)
     if not records:
         raise DatasetError(f"{root / 'index.jsonl'}: no frames")
@@ -86,7 +117,7 @@ def check_dataset(root: Path, progress: bool = True) -> DatasetReport:
                                    f"{record.width}x{record.height}")
         if depth.dtype != np.uint16:
             raise DatasetError(f"{paths['depth']}: depth must be a 16-bit PNG in millimetres, got {depth.dtype}")
-        check_depth_units(paths["depth"], depth)
+        check_depth_units(paths["depth"], depth, _declared_max_depth_m(meta))
         ids = set(np.unique(mask).tolist()) - {0, IGNORE_LABEL}
         if record.people is not None:
             recorded = {p.id for p in record.people}

@@ -9,9 +9,9 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from .check import check_depth_sample
 from .format import (IGNORE_LABEL, PERSON_CLASS, frame_paths, read_depth_m, read_index, read_mask, read_meta, read_rgb,
                      read_split)
-
 
 
 def instance_to_labels(instance: np.ndarray) -> np.ndarray:
@@ -25,6 +25,9 @@ class RGBDPersonDataset(Dataset):
     Each item: image (3, H, W) float in [0, 1], depth (1, H, W) metres (0 = invalid), labels
     (H, W) long (0 background, 1 person, 255 ignore), instance (H, W) long, intrinsics (4,)
     (fx, fy, cx, cy px), frame (str). `transform` maps that dict to another.
+
+    Opening a split reads a sample of its depth maps and refuses wrong units (metres, centimetres,
+    0.1 mm: anything beyond the dataset's max_depth_m) with the line `hdes data check` prints.
     """
 
     def __init__(self, root: str | Path, split: str | None = "train",
@@ -35,6 +38,7 @@ class RGBDPersonDataset(Dataset):
         if split is not None:
             wanted = set(read_split(self.root, split))
             records = [r for r in records if r.frame in wanted]
+        check_depth_sample(self.root, self.meta, records)
         self.records = records
         self.transform = transform
 

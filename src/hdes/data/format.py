@@ -12,8 +12,11 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -30,12 +33,17 @@ SPLITS = ("train", "test")
 
 @dataclass(frozen=True)
 class Intrinsics:
-    """Pinhole camera in pixels."""
+    """Pinhole camera in pixels: focal lengths fx, fy > 0, principal point cx, cy; all finite."""
 
     fx: float
     fy: float
     cx: float
     cy: float
+
+    def __post_init__(self) -> None:
+        if not all(math.isfinite(v) for v in self.as_tuple()) or self.fx <= 0 or self.fy <= 0:
+            raise ValueError(f"intrinsics fx={self.fx:g} fy={self.fy:g} cx={self.cx:g} cy={self.cy:g} are not a "
+                             f"camera: fx and fy must be positive pixels and all four finite")
 
     def scaled(self, sx: float, sy: float) -> Intrinsics:
         """Intrinsics after resizing the image by (sx, sy) (pixel-centre convention)."""
@@ -88,39 +96,47 @@ class DatasetError(ValueError):
 
 # -- atomic writes -------------------------------------------------------------------------
 
-def publish(tmp: str | Path, path: Path) -> None:
-    """Give a finished temp file the usual permissions (mkstemp makes it 0600) and rename it into place."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, path)
+@contextmanager
+def atomic_path(path: Path, suffix: str = ".tmp") -> Iterator[Path]:
+    """The one atomic write: a temp file beside `path` to write to. When the block ends without an
+    error the temp file gets the usual permissions (mkstemp makes it 0600) and replaces `path`;
+    on any error it is removed. `path` is always absent, the old file or the complete new file.
 
-
-def _atomic(path: Path, write) -> None:
+        with atomic_path(out, ".onnx") as tmp:
+            write_to(tmp)
+    """
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
     os.close(fd)
     try:
-        write(tmp)
-        publish(tmp, path)
+        yield Path(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
 
 
+def remove_stale_temp_files(path: Path, suffix: str = ".tmp") -> None:
+    """Delete the temp files `atomic_path(path)` leaves when its process is killed (kill -9)."""
+    path = Path(path)
+    for stale in path.parent.glob(f".{path.name}.*{suffix}"):
+        stale.unlink(missing_ok=True)
+
+
 def write_text(path: Path, text: str) -> None:
     """Write text so that `path` is either absent, the old file, or the complete new file."""
-
-    def write(tmp: str) -> None:
-        with open(tmp, "w") as f:
-            f.write(text)
-
-    _atomic(Path(path), write)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
 
 
 def write_png(path: Path, array: np.ndarray) -> None:
     """Atomically write uint8 (H, W) / (H, W, 3) or uint16 (H, W) as PNG (fast zlib level 1)."""
-    _atomic(Path(path), lambda tmp: Image.fromarray(array).save(tmp, format="PNG", compress_level=1))
+    with atomic_path(path) as tmp:
+        Image.fromarray(array).save(tmp, format="PNG", compress_level=1)
 
 
 # -- reading ---------------------------------------------------------------------------------
@@ -182,16 +198,22 @@ def read_meta(root: Path) -> dict:
     if not path.is_file():
         raise DatasetError(f"{path}: missing; is {root} an hdes dataset? Create one with `hdes data synth` "
                            f"or `hdes data import`")
-    meta = json.loads(path.read_text())
-    if meta.get("format") != FORMAT:
-        raise DatasetError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
+    try:
+        meta = json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as error:
+        raise DatasetError(f"{path}: not valid JSON ({error}); restore it or rerun the command that made "
+                           f"the dataset") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        found = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise DatasetError(f"{path}: format {found!r}, expected {FORMAT!r}")
     return meta
 
 
 def read_index(root: Path) -> list[FrameRecord]:
     path = Path(root) / "index.jsonl"
     if not path.is_file():
-        raise DatasetError(f"{path}: missing; rebuild it with `hdes data index {root}`")
+        raise DatasetError(f"{path}: missing; the dataset is unfinished: rerun the `hdes data synth` or "
+                           f"`hdes data import` command that made it (finished frames are kept)")
     records = []
     for number, line in enumerate(path.read_text().splitlines(), start=1):
         if line.strip():

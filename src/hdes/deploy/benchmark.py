@@ -20,8 +20,8 @@ import torch
 from tqdm import tqdm
 
 from ..models import VARIANTS, build, names
-from .backends import model_info, open_backend
-from .export import export
+from .backends import BACKEND_SUFFIXES, model_info, open_backend
+from .export import FORMATS, export
 
 #: backend spec -> (backend, precision)
 BACKEND_SPECS = {
@@ -113,10 +113,10 @@ def run_speed_benchmark(models: list[str], backends: list[str], sizes: list[tupl
                     if backend == "torch":
                         runner = open_backend(model, "torch", device, threads)
                     else:
-                        fmt = {"onnxruntime": "onnx", "openvino": "openvino", "tensorrt": "tensorrt"}[backend]
+                        fmt = next(f for f, runner_backend in FORMATS.items() if runner_backend == backend)
                         if precision == "int8" and calib is None:
                             calib = _random_calibration(tmp / f"calib{size[0]}x{size[1]}", size)
-                        path = tmp / f"{label}-{spec}-{size[0]}x{size[1]}.{ {'onnx': 'onnx', 'openvino': 'xml'}.get(fmt, 'engine')}"
+                        path = tmp / f"{label}-{spec}-{size[0]}x{size[1]}{BACKEND_SUFFIXES[backend]}"
                         export(model, info, fmt, path, precision=precision, calib=calib)
                         runner = open_backend(path, backend, "cuda" if backend == "tensorrt" else device, threads)
                     x = np.random.default_rng(0).random((1, 3, *size), dtype=np.float32)

@@ -2,36 +2,28 @@
 
 from __future__ import annotations
 
-import os
 import tempfile
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from ..data.format import publish
-from .backends import ONNX_METADATA_KEY, _require
-from .metadata import ModelInfo, write_sidecar
+from ..data.format import atomic_path
+from .backends import BACKEND_SUFFIXES, _require, load_model, read_onnx_info
+from .metadata import ModelInfo, write_onnx_metadata, write_sidecar
 from .processing import preprocess
 
-FORMATS = ("onnx", "openvino", "tensorrt")
+#: export format -> the backend that runs its file (whose suffix is backends.BACKEND_SUFFIXES[backend])
+FORMATS = {"onnx": "onnxruntime", "openvino": "openvino", "tensorrt": "tensorrt"}
 PRECISIONS = ("fp32", "fp16", "bf16", "int8")
 OPSET = 18
 
 
-def _atomic_target(out: Path) -> Path:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=out.suffix)
-    os.close(fd)
-    return Path(tmp)
-
-
 def export_onnx(model: nn.Module, info: ModelInfo, out: Path) -> Path:
     """Export `model` with a dynamic batch at info.input_hw (height and width dynamic too when it is None)."""
-    import onnx
-
     model = model.eval().cpu()
     height, width = info.input_hw or (256, 320)
     example = torch.rand(2, 3, height, width)  # batch 2: a batch of 1 would be specialised as a constant
@@ -39,24 +31,13 @@ def export_onnx(model: nn.Module, info: ModelInfo, out: Path) -> Path:
     if info.input_hw is None:
         dims.update({2: torch.export.Dim("height", min=32, max=2048), 3: torch.export.Dim("width", min=32, max=2048)})
     dynamic = {"image": dims}
-    tmp = _atomic_target(out)
-    try:
+    with atomic_path(out, out.suffix) as tmp:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             torch.onnx.export(model, (example,), str(tmp), input_names=["image"], output_names=["depth", "seg"],
                               opset_version=OPSET, dynamo=True, dynamic_shapes=dynamic, external_data=False,
                               verbose=False)
-        proto = onnx.load(str(tmp))
-        for key, value in {ONNX_METADATA_KEY: info.to_json(), "model": info.model,
-                           "input_size": "dynamic" if info.input_hw is None else f"{height}x{width}",
-                           "normalisation": info.normalisation, "max_depth_m": str(info.max_depth_m)}.items():
-            entry = proto.metadata_props.add()
-            entry.key, entry.value = key, value
-        proto.doc_string = f"hdes {info.model}: image (B,3,H,W) RGB/255 -> depth (B,1,h,w) m, seg (B,C,h,w) logits"
-        onnx.save(proto, str(tmp))
-        publish(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+        write_onnx_metadata(tmp, info)
     return out
 
 
@@ -86,56 +67,33 @@ def quantize_int8(onnx_path: Path, out: Path, calib: Path, frames: int = 64) -> 
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
-    from .backends import read_onnx_info
-
     info = read_onnx_info(onnx_path)
     if info.input_hw is None:
         raise ValueError("INT8 calibration needs a fixed input size: export with --size HxW")
-    prepared = _atomic_target(out)
-    tmp = _atomic_target(out)
-    try:
+    reader = _FrameReader(calib, info.input_hw, "image", frames)
+    with tempfile.TemporaryDirectory() as work, atomic_path(out, out.suffix) as tmp:
+        prepared = Path(work) / "prepared.onnx"
         quant_pre_process(str(onnx_path), str(prepared), skip_symbolic_shape=True)
-        quantize_static(str(prepared), str(tmp), _FrameReader(calib, info.input_hw, "image", frames),
-                        quant_format=QuantFormat.QDQ, per_channel=True, activation_type=QuantType.QUInt8,
-                        weight_type=QuantType.QInt8, calibrate_method=CalibrationMethod.MinMax)
-        import onnx
-
-        proto = onnx.load(str(tmp))
-        del proto.metadata_props[:]
-        for key, value in {ONNX_METADATA_KEY: _with_precision(info, "int8").to_json(), "model": info.model}.items():
-            entry = proto.metadata_props.add()
-            entry.key, entry.value = key, value
-        onnx.save(proto, str(tmp))
-        publish(tmp, out)
-    finally:
-        prepared.unlink(missing_ok=True)
-        tmp.unlink(missing_ok=True)
+        quantize_static(str(prepared), str(tmp), reader, quant_format=QuantFormat.QDQ, per_channel=True,
+                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        calibrate_method=CalibrationMethod.MinMax)
+        write_onnx_metadata(tmp, replace(info, precision="int8"))
     return out
-
-
-def _with_precision(info: ModelInfo, precision: str) -> ModelInfo:
-    from dataclasses import replace
-
-    return replace(info, precision=precision)
 
 
 def export_openvino(onnx_path: Path, out: Path, precision: str) -> Path:
     ov = _require("openvino", "openvino", "openvino")
-    from .backends import read_onnx_info
-
     info = read_onnx_info(onnx_path)
     model = ov.convert_model(str(onnx_path))
     out.parent.mkdir(parents=True, exist_ok=True)
     ov.save_model(model, str(out), compress_to_fp16=precision == "fp16")
-    write_sidecar(out, _with_precision(info, precision))
+    write_sidecar(out, replace(info, precision=precision))
     return out
 
 
 def export_tensorrt(onnx_path: Path, out: Path, precision: str, workspace_gb: float = 2.0) -> Path:
     """Build a serialized engine; INT8 uses the QDQ scales already in `onnx_path` (explicit quantization)."""
     trt = _require("tensorrt", "tensorrt", "tensorrt")
-    from .backends import read_onnx_info
-
     info = read_onnx_info(onnx_path)
     logger = trt.Logger(trt.Logger.WARNING)
     builder = trt.Builder(logger)
@@ -156,10 +114,9 @@ def export_tensorrt(onnx_path: Path, out: Path, precision: str, workspace_gb: fl
     engine = builder.build_serialized_network(network, config)
     if engine is None:
         raise ValueError(f"TensorRT failed to build an engine from {onnx_path}")
-    tmp = _atomic_target(out)
-    tmp.write_bytes(bytes(engine))
-    publish(tmp, out)
-    write_sidecar(out, _with_precision(info, precision))
+    with atomic_path(out, out.suffix) as tmp:
+        tmp.write_bytes(bytes(engine))
+    write_sidecar(out, replace(info, precision=precision))
     return out
 
 
@@ -178,6 +135,10 @@ def export(model: nn.Module, info: ModelInfo, fmt: str, out: Path, *, precision:
     if fmt == "tensorrt" and precision == "bf16":
         raise ValueError("TensorRT engines here are fp32, fp16 or int8")
     out = Path(out)
+    suffix = BACKEND_SUFFIXES[FORMATS[fmt]]
+    if out.suffix.lower() != suffix:
+        raise ValueError(f"--out {out}: a {fmt} export is a {suffix} file (it is opened by its suffix); "
+                         f"name it {out.with_suffix(suffix).name}")
     with tempfile.TemporaryDirectory() as tmp:
         onnx_path = export_onnx(model, info, out if fmt == "onnx" and precision == "fp32" else Path(tmp) / "m.onnx")
         if precision == "int8":
@@ -194,16 +155,11 @@ def export_checkpoint(ckpt: Path, fmt: str, out: Path, *, precision: str = "fp32
                       input_hw: tuple[int, int] | None = None, dynamic: bool = False, calib: Path | None = None,
                       calib_frames: int = 64) -> Path:
     """Export a checkpoint (or .safetensors weights) at `input_hw`, else at the run's training size."""
-    from ..engine.checkpoint import model_from_checkpoint
-    from ..engine.config import TrainConfig
-    from .backends import model_info
-
-    model, checkpoint = model_from_checkpoint(ckpt)
-    config = TrainConfig.from_dict(checkpoint["config"])
     if dynamic and input_hw:
         raise ValueError("give --size HxW or --dynamic, not both")
-    size = None if dynamic else (input_hw or config.resize)
+    model, info = load_model(ckpt)
+    size = None if dynamic else (input_hw or info.input_hw)
     if size is None and not dynamic:
         raise ValueError(f"{ckpt} was trained at native size: give --size HxW (e.g. 240x320) or --dynamic")
-    info = model_info(model, config.model, config.model_options, size, config.max_depth_m, precision)
+    info = replace(info, input_hw=size, precision=precision)
     return export(model, info, fmt, out, precision=precision, calib=calib, calib_frames=calib_frames)

@@ -5,16 +5,14 @@ Never a pickled module: `torch.load(..., weights_only=True)` reads them back.
 
 from __future__ import annotations
 
-import os
 import random
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from ..data.format import publish
+from ..data.format import atomic_path, remove_stale_temp_files
 from ..models import build
 
 CHECKPOINT_FORMAT = "hdes-checkpoint/1"
@@ -25,17 +23,11 @@ class CheckpointError(ValueError):
 
 
 def save_checkpoint(path: Path, payload: dict) -> None:
-    """torch.save to a temp file, then rename: `path` is always a complete checkpoint."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    """torch.save to a temp file, then rename: `path` is always a complete checkpoint. Temp files
+    of earlier writes that were killed (kill -9) are removed once a new one is in place."""
+    with atomic_path(path) as tmp:
         torch.save({"format": CHECKPOINT_FORMAT, **payload}, tmp)
-        publish(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    remove_stale_temp_files(path)
 
 
 def save_weights(path: Path, checkpoint: dict, dtype: torch.dtype = torch.float16) -> None:
@@ -47,16 +39,8 @@ def save_weights(path: Path, checkpoint: dict, dtype: torch.dtype = torch.float1
     tensors = {k: (v.to(dtype) if v.is_floating_point() else v).contiguous() for k, v in checkpoint["model"].items()}
     metadata = {"format": CHECKPOINT_FORMAT, "config": json.dumps(checkpoint["config"]),
                 "results": json.dumps(checkpoint.get("results", {}))}
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        save_file(tensors, tmp, metadata=metadata)
-        publish(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp:
+        save_file(tensors, str(tmp), metadata=metadata)
 
 
 def _load_safetensors(path: Path) -> dict:
