@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from dataclasses import asdict
 from pathlib import Path
@@ -63,10 +64,9 @@ def _data_show(args: argparse.Namespace) -> int:
 
 
 def _data_import(args: argparse.Namespace) -> int:
-    from .data.format import Intrinsics
     from .data.importers import import_dataset
 
-    intrinsics = Intrinsics(*_floats(args.intrinsics, 4, "--intrinsics")) if args.intrinsics else None
+    intrinsics = _intrinsics(args.intrinsics) if args.intrinsics else None
     count = import_dataset(args.dataset, args.raw, args.out, depth_scale_mm=args.depth_scale, intrinsics=intrinsics,
                            person_label=args.person_label, split_by=args.split_by, seed=args.seed)
     print(f"{args.out}: {count} frames imported")
@@ -89,6 +89,17 @@ def _floats(text: str, count: int, flag: str) -> list[float]:
     if len(values) != count:
         raise ValueError(f"{flag} takes {count} comma-separated numbers, got {text!r}")
     return values
+
+
+def _intrinsics(text: str):
+    """--intrinsics fx,fy,cx,cy -> a validated `Intrinsics` (positive focal lengths, finite numbers)."""
+    from .data.format import Intrinsics
+
+    values = _floats(text, 4, "--intrinsics")
+    try:
+        return Intrinsics(*values)
+    except ValueError as error:
+        raise ValueError(f"--intrinsics {text}: {error}") from None
 
 
 def _model_options(args: argparse.Namespace) -> dict:
@@ -179,15 +190,13 @@ def _bench_speed(args: argparse.Namespace) -> int:
 def _open_predictor(model: str | None, backend: str | None, device: str, threads: int | None):
     from .deploy.predictor import Predictor, default_model_path
 
-    path = Path(model) if model else default_model_path()
-    backend = backend or {".onnx": "onnxruntime", ".xml": "openvino", ".engine": "tensorrt"}.get(path.suffix, "torch")
-    return Predictor(path, backend=backend, device=device, threads=threads)
+    return Predictor(Path(model) if model else default_model_path(), backend=backend, device=device, threads=threads)
 
 
 def _run(args: argparse.Namespace) -> int:
     from .perception.pipeline import RunConfig, run
 
-    intrinsics = tuple(_floats(args.intrinsics, 4, "--intrinsics")) if args.intrinsics else None
+    intrinsics = _intrinsics(args.intrinsics, args.hfov).as_tuple() if args.intrinsics else None
     predictor = _open_predictor(args.model, args.backend, args.device, args.threads)
     config = RunConfig(out=args.out, warn_distance_m=args.warn_distance, intrinsics=intrinsics, hfov_deg=args.hfov,
                        camera=args.camera, show=args.show, json_stdout=args.json, max_frames=args.max_frames)
@@ -203,7 +212,7 @@ def _run(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from .perception.demo import demo
 
-    summary, score = demo(args.out, frames=args.frames, model=args.model, backend=args.backend or "torch")
+    summary, score = demo(args.out, frames=args.frames, model=args.model, backend=args.backend)
     print(f"demo: {summary.frames} frames, {summary.fps:.1f} FPS end to end (model + people "
           f"{summary.model_fps:.1f} FPS) on this machine")
     if score.median_abs_m is not None:
@@ -462,19 +471,54 @@ def _add_data_commands(commands) -> None:
     label.set_defaults(handler=_data_label)
 
 
+#: what a user's input can raise; main() prints it as one line (HDES_DEBUG=1: the traceback)
+USER_ERRORS = (ValueError, TypeError, OSError, FloatingPointError, ImportError, RuntimeError)
+#: options whose value may start with '-' (argparse would take `--intrinsics -259,...` for an option)
+NEGATIVE_VALUE_OPTIONS = ("--intrinsics",)
+MAX_MESSAGE_CHARS = 400
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """`--intrinsics -259,259,160,120` -> `--intrinsics=-259,259,160,120`."""
+    joined, tokens = [], iter(argv)
+    for token in tokens:
+        if token in NEGATIVE_VALUE_OPTIONS:
+            value = next(tokens, None)
+            joined.append(token if value is None else f"{token}={value}")
+        else:
+            joined.append(token)
+    return joined
+
+
+def _one_line(error: BaseException) -> str:
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    text = lines[0] if lines else type(error).__name__
+    return text if len(text) <= MAX_MESSAGE_CHARS else text[:MAX_MESSAGE_CHARS - 3] + "..."
+
+
+def _interrupted(name: str, args: argparse.Namespace) -> str:
+    if name == "train":
+        run = args.resume or args.out
+        return f"interrupted; its last checkpoint is kept: continue with `hdes train --resume {run}`"
+    if name in ("data synth", "data import", "data label"):
+        return "interrupted; finished frames are kept: rerun the same command to continue"
+    return "interrupted"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     name = " ".join(filter(None, [args.command, getattr(args, "data_command", None),
                                   getattr(args, "bench_command", None)]))
     try:
         return args.handler(args)
-    except (ValueError, TypeError, FileNotFoundError, FloatingPointError, ImportError) as error:
-        print(f"hdes {name}: error: {error}", file=sys.stderr)
+    except USER_ERRORS as error:
+        if os.environ.get("HDES_DEBUG"):
+            raise
+        print(f"hdes {name}: error: {_one_line(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"hdes {name}: interrupted; finished work is kept, rerun the same command to resume",
-              file=sys.stderr)
+        print(f"hdes {name}: {_interrupted(name, args)}", file=sys.stderr)
         return 130
 
 
