@@ -21,14 +21,33 @@ class Prediction:
 
 
 def as_batch(frames: np.ndarray | list[np.ndarray]) -> np.ndarray:
-    """(H, W, 3) uint8, a list of them, or (B, H, W, 3) uint8 -> (B, H, W, 3) uint8."""
-    batch = np.stack(frames) if isinstance(frames, list) else np.asarray(frames)
+    """(H, W, 3) RGB, a list of them, or (B, H, W, 3) -> a C-contiguous, writable (B, H, W, 3) uint8 batch.
+
+    uint8 or uint16 (scaled to 8 bits as `hdes run` reads 16-bit images); views such as `bgr[..., ::-1]`
+    and read-only arrays (from PIL) are copied.
+    """
+    if isinstance(frames, (list, tuple)):
+        shapes = sorted({np.shape(f) for f in frames})
+        if len(shapes) != 1:
+            raise ValueError("no frames given" if not shapes else f"frames of different shapes in one batch "
+                             f"({', '.join(map(str, shapes))}); predict them one at a time")
+        shape, batch = shapes[0], np.stack([np.asarray(f) for f in frames])
+    else:
+        batch = np.asarray(frames)
+        shape = batch.shape
     if batch.ndim == 3:
         batch = batch[None]
     if batch.ndim != 4 or batch.shape[-1] != 3:
-        raise ValueError(f"expected RGB frames (H, W, 3) or (B, H, W, 3), got shape {batch.shape}")
+        raise ValueError(f"expected RGB frames (H, W, 3) or a batch (B, H, W, 3), got shape {shape}")
+    if batch.size == 0:
+        raise ValueError(f"empty frame: shape {shape} has no pixels")
+    if batch.dtype == np.uint16:
+        batch = np.clip(np.rint(batch / 256.0), 0, 255).astype(np.uint8)
     if batch.dtype != np.uint8:
-        raise ValueError(f"expected uint8 RGB frames, got {batch.dtype}")
+        raise ValueError(f"expected uint8 (or uint16) RGB frames, got {batch.dtype}; for floats in [0, 1] "
+                         f"pass (frame * 255).clip(0, 255).astype(np.uint8)")
+    if not (batch.flags.c_contiguous and batch.flags.writeable):
+        batch = np.array(batch, copy=True)
     return batch
 
 
