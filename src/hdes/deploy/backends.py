@@ -53,12 +53,14 @@ class TorchBackend:
 
     def __init__(self, model: nn.Module | str | Path, device: str = "cpu", info: ModelInfo | None = None,
                  threads: int | None = None):
+        from ..engine.distributed import resolve_device
+
+        self.device = resolve_device(device)
         if threads:
             torch.set_num_threads(threads)
         if not isinstance(model, nn.Module):
             model, saved = load_model(Path(model))
             info = info or saved
-        self.device = torch.device(device)
         self.model = model.eval().to(self.device, memory_format=torch.channels_last)
         self.info = info or model_info(model, type(model).__name__.lower(), {}, None)
 
