@@ -28,8 +28,9 @@ import numpy as np
 from .. import __version__
 from ..data.format import depth_to_png
 from ..perception.perceive import Perception, PerceptionConfig
-from ..perception.pipeline import annotate, frame_record
+from ..perception.pipeline import frame_record
 from ..perception.sources import Frame
+from ..visualize import annotate
 
 try:
     import python_multipart  # noqa: F401  (the upload forms)
@@ -111,18 +112,17 @@ class Analyser:
             start = time.perf_counter()
             result = perception(frame.rgb, frame.timestamp_s)
             latency_ms = (time.perf_counter() - start) * 1000
-        answer = frame_record(frame, result.people, latency_ms, frame.rgb.shape)
-        if not (depth or mask or annotated):
-            return answer
-        full = result.prediction.to_frame()
+        answer = frame_record(frame, result.people, latency_ms, frame.rgb.shape, result.plane)
         height, width = frame.rgb.shape[:2]
-        instances = cv2.resize(result.instances.astype(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST)
         if depth:
-            answer["depth_png"] = _data_url(depth_to_png(full.depth_m), ".png", "image/png")
+            depth_m = result.prediction.to_frame().depth_m
+            answer["depth_png"] = _data_url(depth_to_png(depth_m), ".png", "image/png")
         if mask:
+            instances = cv2.resize(result.instances.astype(np.uint8), (width, height),
+                                   interpolation=cv2.INTER_NEAREST)
             answer["mask_png"] = _data_url(instances, ".png", "image/png")
         if annotated:
-            panel = annotate(frame.rgb, full.depth_m, instances, result.people, fps,
+            panel = annotate(frame.rgb, result.prediction.depth_m, result.instances, result.people, fps,
                              self.predictor.info.max_depth_m)
             answer["annotated"] = _data_url(panel, ".jpg", "image/jpeg", self.config.jpeg_quality)
         return answer
