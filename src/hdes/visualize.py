@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 from PIL import Image, ImageDraw
 
@@ -34,13 +35,13 @@ def colorize_depth(depth_m: np.ndarray, max_depth_m: float = MAX_DEPTH_M) -> np.
 
 def overlay_instances(rgb: np.ndarray, instance: np.ndarray, alpha: float = 0.5) -> np.ndarray:
     """Blend instance colours over an RGB image where instance > 0 (255 = ignore, shown grey)."""
-    out = rgb.astype(np.float32).copy()
+    out = rgb.copy()
     ids = np.asarray(instance)
-    colours = INSTANCE_COLOURS[np.where(ids == 255, 0, (ids - 1) % (len(INSTANCE_COLOURS) - 1) + 1)]
     person = (ids > 0) & (ids != 255)
-    out[person] = (1 - alpha) * out[person] + alpha * colours[person]
-    out[ids == 255] = 0.5 * out[ids == 255] + 64
-    return out.astype(np.uint8)
+    colours = INSTANCE_COLOURS[(ids[person].astype(np.int64) - 1) % (len(INSTANCE_COLOURS) - 1) + 1]
+    out[person] = ((1 - alpha) * rgb[person] + alpha * colours).astype(np.uint8)
+    out[ids == 255] = (0.5 * rgb[ids == 255] + 64).astype(np.uint8)
+    return out
 
 
 def grid(rows: list[list[np.ndarray]], labels: list[str] | None = None, pad: int = 2) -> np.ndarray:
@@ -62,3 +63,41 @@ def grid(rows: list[list[np.ndarray]], labels: list[str] | None = None, pad: int
             draw.text((pad + c * (w + pad) + 3, 1), label, fill=(0, 0, 0))
         sheet = np.array(image)
     return sheet
+
+
+def annotate(rgb: np.ndarray, depth_m: np.ndarray, instances: np.ndarray, people, fps: float | None = None,
+             max_depth_m: float = MAX_DEPTH_M) -> np.ndarray:
+    """RGB with person masks, boxes, track ids, distances and warnings | colourised depth.
+
+    rgb (H, W, 3) uint8; depth_m (h, w) metres and instances (h, w) int ids (= Person.id) at any
+    resolution (the model's; brought to (H, W) here); people: `hdes.perception.people.Person`s with
+    boxes in frame pixels. Returns (H, 2W, 3) uint8 RGB.
+    """
+    h, w = rgb.shape[:2]
+    if instances.shape != (h, w):
+        instances = cv2.resize(instances.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
+    colour_of = np.zeros(max(int(instances.max()), max((p.id for p in people), default=0)) + 1, np.int64)
+    for person in people:  # a person keeps its colour over frames: the track's
+        colour_of[person.id] = person.track_id or person.id
+    left = overlay_instances(rgb, colour_of[instances])
+    right = cv2.resize(colorize_depth(depth_m, max_depth_m), (w, h), interpolation=cv2.INTER_NEAREST)
+    scale = max(0.35, h / 600)
+    for person in people:
+        x0, y0, x1, y1 = person.bbox
+        colour = (255, 0, 0) if person.too_close else tuple(int(c) for c in INSTANCE_COLOURS[
+            (colour_of[person.id] - 1) % (len(INSTANCE_COLOURS) - 1) + 1])
+        for panel in (left, right):
+            cv2.rectangle(panel, (x0, y0), (x1 - 1, y1 - 1), colour, 2 if person.too_close else 1)
+        name = f"#{person.track_id}" if person.track_id is not None else f"{person.id}:"
+        label = f"{name} {person.distance_m:.2f} m"
+        if person.time_to_contact_s is not None:
+            label += f" {person.radial_velocity_mps:+.1f} m/s {person.time_to_contact_s:.1f} s"
+        if person.too_close:
+            label += " TOO CLOSE" if person.time_to_contact_s is None else " APPROACHING"
+        for thickness, ink in ((3, (0, 0, 0)), (1, colour)):
+            cv2.putText(left, label, (x0, max(12, y0 - 4)), cv2.FONT_HERSHEY_SIMPLEX, scale, ink, thickness,
+                        cv2.LINE_AA)
+    if fps is not None:
+        cv2.putText(left, f"{fps:.1f} FPS", (4, h - 6), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
+                    cv2.LINE_AA)
+    return np.concatenate([left, right], axis=1)

@@ -1,9 +1,10 @@
-"""Pre- and post-processing shared by every backend: frames in, frame-sized predictions out."""
+"""Pre- and post-processing shared by every backend: frames in, predictions at the model's resolution out."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -13,11 +14,25 @@ from ..data.format import PERSON_CLASS
 
 @dataclass(frozen=True)
 class Prediction:
-    """One frame's result at the frame's own resolution."""
+    """One frame's result at the model's output resolution (h, w); `to_frame()` brings it to the frame's.
 
-    depth_m: np.ndarray  # (H, W) float32 metres, clamped to [0, max_depth_m]
-    person_prob: np.ndarray  # (H, W) float32 in [0, 1]
-    person_mask: np.ndarray  # (H, W) bool, person_prob > 0.5
+    Post-processing (people, statistics) runs at (h, w); only what is drawn or asked for is upsampled.
+    """
+
+    depth_m: np.ndarray  # (h, w) float32 metres, clamped to [0, max_depth_m]
+    person_prob: np.ndarray  # (h, w) float32 in [0, 1]
+    person_mask: np.ndarray  # (h, w) bool, person_prob > 0.5
+    frame_hw: tuple[int, int]  # (H, W) of the frame it came from
+    speed_ms: dict[str, float] = field(default_factory=dict)  # stage -> milliseconds (of its batch)
+
+    def to_frame(self) -> Prediction:
+        """The prediction bilinearly upsampled to the frame's (H, W) (itself when already there)."""
+        h, w = self.frame_hw
+        if self.depth_m.shape == (h, w):
+            return self
+        depth = cv2.resize(self.depth_m, (w, h), interpolation=cv2.INTER_LINEAR)
+        prob = cv2.resize(self.person_prob, (w, h), interpolation=cv2.INTER_LINEAR)
+        return Prediction(depth, prob, prob > 0.5, (h, w), self.speed_ms)
 
 
 def as_batch(frames: np.ndarray | list[np.ndarray]) -> np.ndarray:
@@ -61,12 +76,9 @@ def preprocess(batch: np.ndarray, input_hw: tuple[int, int] | None) -> np.ndarra
 
 def postprocess(depth: np.ndarray, seg: np.ndarray, frame_hw: tuple[int, int], max_depth_m: float
                 ) -> list[Prediction]:
-    """Model outputs depth (B, 1, h, w) m and seg logits (B, C, h, w) -> per-frame Predictions at frame_hw."""
+    """Model outputs depth (B, 1, h, w) m and seg logits (B, C, h, w) -> per-frame Predictions at (h, w)."""
     d = torch.from_numpy(np.asarray(depth, np.float32))
-    s = torch.from_numpy(np.asarray(seg, np.float32))
-    if tuple(d.shape[-2:]) != tuple(frame_hw):
-        d = F.interpolate(d, size=frame_hw, mode="bilinear", align_corners=False)
-        s = F.interpolate(s, size=frame_hw, mode="bilinear", align_corners=False)
-    prob = torch.softmax(s, dim=1)[:, PERSON_CLASS]
-    d = d[:, 0].clamp_(0.0, max_depth_m)
-    return [Prediction(d[i].numpy(), prob[i].numpy(), prob[i].numpy() > 0.5) for i in range(len(d))]
+    prob = torch.softmax(torch.from_numpy(np.asarray(seg, np.float32)), dim=1)[:, PERSON_CLASS].numpy()
+    d = d[:, 0].clamp_(0.0, max_depth_m).numpy()
+    frame_hw = (int(frame_hw[0]), int(frame_hw[1]))
+    return [Prediction(d[i], prob[i], prob[i] > 0.5, frame_hw) for i in range(len(d))]

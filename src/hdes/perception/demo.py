@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -12,47 +11,12 @@ import numpy as np
 
 from ..data.format import frame_paths, read_index, read_rgb, write_png
 from ..data.synth.generator import SynthConfig, generate
+from ..data.synth.presets import get_preset
 from ..deploy.predictor import Predictor, default_model_path
 from ..visualize import grid
+from .perceive import PerceptionConfig
 from .pipeline import RunConfig, RunSummary, run
-
-
-@dataclass(frozen=True)
-class DistanceScore:
-    matched: int  # predicted people matched to a ground-truth person
-    missed: int  # ground-truth people with no match
-    median_abs_m: float | None
-    median_rel: float | None
-
-
-def _iou(a, b) -> float:
-    ix = max(0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union else 0.0
-
-
-def score_distances(people_jsonl: Path, clip: Path, min_iou: float = 0.3) -> DistanceScore:
-    """Match each frame's predicted people to ground truth by box IoU (greedy) and compare distances."""
-    truth = {i: r for i, r in enumerate(read_index(clip))}
-    errors, missed = [], 0
-    for line in Path(people_jsonl).read_text().splitlines():
-        record = json.loads(line)
-        gt = list(truth[record["frame"]].people or [])
-        predicted = sorted(record["people"], key=lambda p: -p["pixels"])
-        for person in gt:
-            best = max(predicted, key=lambda p: _iou(p["bbox"], person.bbox), default=None)
-            if best is None or _iou(best["bbox"], person.bbox) < min_iou:
-                missed += 1
-                continue
-            predicted.remove(best)
-            errors.append((abs(best["distance_m"] - person.distance_m), person.distance_m))
-    if not errors:
-        return DistanceScore(0, missed, None, None)
-    abs_err = np.array([e for e, _ in errors])
-    rel = abs_err / np.array([d for _, d in errors])
-    return DistanceScore(len(errors), missed, float(np.median(abs_err)), float(np.median(rel)))
+from .scoring import PeopleScore, score_people
 
 
 def write_clip_video(clip: Path, out: Path, fps: float = 10.0) -> Path:
@@ -82,14 +46,24 @@ def contact_sheet_from_video(video: Path, out: Path, count: int = 6) -> Path:
 
 
 def demo(out: Path = Path("demo_out"), *, frames: int = 60, seed: int = 3, model: str | None = None,
-         backend: str = "torch", warn_distance_m: float = 2.0) -> tuple[RunSummary, DistanceScore]:
+         backend: str | None = None, warn_distance_m: float = 2.0, warn_ttc_s: float = 3.0
+         ) -> tuple[RunSummary, PeopleScore]:
+    """Render the clip, run it through `hdes run` (the camera's height and intrinsics known, as on a
+    robot) and score the people against the clip's ground truth."""
     out = Path(out)
     clip = out / "clip"
-    generate(SynthConfig(preset="cad60", frames=frames, seed=seed, sequence_length=frames, scenario="approach"),
-             clip, progress=False)
+    config = SynthConfig(preset="cad60", frames=frames, seed=seed, sequence_length=frames, scenario="approach")
+    generate(config, clip, progress=False)
     video = write_clip_video(clip, out / "clip.mp4")
+    truth = read_index(clip)
     predictor = Predictor(model or default_model_path(), backend=backend)
-    summary = run(str(video), predictor, RunConfig(out=out, warn_distance_m=warn_distance_m))
+    perception = PerceptionConfig(intrinsics=truth[0].intrinsics.as_tuple(),
+                                  camera_height_m=truth[0].extra["camera_height_m"],
+                                  warn_distance_m=warn_distance_m, warn_ttc_s=warn_ttc_s)
+    for earlier in (out / "people.jsonl", out / "annotated.mp4"):  # the demo replaces its own outputs
+        earlier.unlink(missing_ok=True)
+    summary = run(str(video), predictor, RunConfig(out=out, perception=perception))
     sheet = contact_sheet_from_video(out / "annotated.mp4", out / "sheet.png")
     summary.outputs.append(str(sheet))
-    return summary, score_distances(out / "people.jsonl", clip)
+    records = [json.loads(line) for line in (out / "people.jsonl").read_text().splitlines()]
+    return summary, score_people(records, truth, get_preset(config.preset).frame_dt_s)

@@ -3,36 +3,52 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy.ndimage import find_objects
 
 from ..cameras import DEFAULT_CAMERA, get_camera
 from ..data.format import Intrinsics
-from ..data.people import measure_people
 
 
 @dataclass(frozen=True)
 class Person:
-    """One person in a frame. Distances in metres; camera frame x right, y down, z forward."""
+    """One person in a frame. Distances in metres; camera frame x right, y down, z forward.
 
-    id: int
-    distance_m: float  # median depth of the person's pixels
-    nearest_m: float  # 5th percentile of the person's depth (robust nearest point)
-    centroid_m: tuple[float, float, float]
+    `find_people` fills the measured fields from the network alone; `Perception` adds the fused
+    distance (network, ground plane, height prior) and the track fields.
+    """
+
+    id: int  # 1..N in this frame, nearest first
+    distance_m: float  # median depth of the person (fused and smoothed over the track once tracked)
+    nearest_m: float  # 5th percentile of the person's predicted depth (robust nearest point)
+    centroid_m: tuple[float, float, float]  # 3D centroid of the person's pixels (its ray at the fused distance)
     bearing_deg: float  # horizontal angle of the centroid from the optical axis, positive to the right
-    bbox: tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive), pixels
-    pixels: int
+    bbox: tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive), frame pixels
+    pixels: int  # area of the person's mask in frame pixels
     too_close: bool
+    distance_raw_m: float  # this frame's distance, before smoothing over the track
+    distance_sources_m: dict[str, float | None] = field(default_factory=dict)  # each source's estimate
+    distance_sources: tuple[str, ...] = ("network",)  # the sources fused into distance_raw_m
+    track_id: int | None = None
+    radial_velocity_mps: float | None = None  # rate of change of distance_m; negative = approaching
+    time_to_contact_s: float | None = None  # distance_m / -radial_velocity_mps while approaching
+    track_age_frames: int = 0
+    foot_px: tuple[float, float] = (0.0, 0.0)  # lowest point of the mask (x, y), frame pixels; not in JSON
 
     def to_dict(self) -> dict:
-        data = asdict(self)
-        data["distance_m"] = round(self.distance_m, 4)
-        data["nearest_m"] = round(self.nearest_m, 4)
-        data["centroid_m"] = [round(v, 4) for v in self.centroid_m]
-        data["bearing_deg"] = round(self.bearing_deg, 2)
-        return data
+        """The JSON-lines record of this person (metres, degrees, seconds; rounded)."""
+        r = lambda value, digits=4: None if value is None else round(float(value), digits)  # noqa: E731
+        return {"id": self.id, "track_id": self.track_id, "distance_m": r(self.distance_m),
+                "distance_raw_m": r(self.distance_raw_m),
+                "distance_sources_m": {k: r(v) for k, v in self.distance_sources_m.items()},
+                "distance_sources": list(self.distance_sources),
+                "nearest_m": r(self.nearest_m), "centroid_m": [r(v) for v in self.centroid_m],
+                "bearing_deg": r(self.bearing_deg, 2), "radial_velocity_mps": r(self.radial_velocity_mps, 3),
+                "time_to_contact_s": r(self.time_to_contact_s, 2), "track_age_frames": self.track_age_frames,
+                "bbox": list(self.bbox), "pixels": self.pixels, "too_close": self.too_close}
 
 
 def intrinsics_for(width: int, height: int, *, intrinsics: tuple[float, float, float, float] | None = None,
@@ -53,14 +69,26 @@ def intrinsics_for(width: int, height: int, *, intrinsics: tuple[float, float, f
 def split_instances(mask: np.ndarray, depth_m: np.ndarray, *, depth_jump_m: float = 0.4,
                     min_pixels: int = 50) -> np.ndarray:
     """(H, W) bool mask -> (H, W) int32 instance ids (1..N, largest first): connected components,
-    split further where neighbouring depths differ by more than depth_jump_m."""
+    split further where neighbouring depths differ by more than depth_jump_m (more beyond 2.5 m:
+    depth_jump_m * depth / 2.5).
+
+    Gaps of a few percent of the image height (a mask broken at the neck or the waist) are bridged
+    first, so that one person stays one instance; only mask pixels get an id.
+    """
     mask = mask.astype(bool)
     cut = np.zeros_like(mask)
-    dy = np.abs(np.diff(depth_m, axis=0)) > depth_jump_m
-    dx = np.abs(np.diff(depth_m, axis=1)) > depth_jump_m
+    # the jump that separates two people grows with distance, like the depth error: depth_jump_m up to 2.5 m
+    jump = depth_jump_m * np.maximum(1.0, depth_m / 2.5)
+    dy = np.abs(np.diff(depth_m, axis=0)) > np.minimum(jump[1:], jump[:-1])
+    dx = np.abs(np.diff(depth_m, axis=1)) > np.minimum(jump[:, 1:], jump[:, :-1])
     cut[1:] |= dy
     cut[:, 1:] |= dx
-    count, labels = cv2.connectedComponents((mask & ~cut).astype(np.uint8), connectivity=4)
+    h, w = mask.shape
+    kernel = np.ones((2 * max(1, round(0.04 * h)) + 1, 2 * max(1, round(0.015 * w)) + 1), np.uint8)
+    bridged = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
+    count, labels = cv2.connectedComponents((bridged & ~cut).astype(np.uint8), connectivity=4)
+    labels[~mask] = 0
+    labels = _join_stacked_parts(labels, count, depth_m, max_gap_rows=round(0.1 * h))
     sizes = np.bincount(labels.ravel(), minlength=count)
     sizes[0] = 0
     order = [i for i in np.argsort(-sizes) if sizes[i] >= min_pixels][:254]  # ids stay below 255 (ignore)
@@ -77,26 +105,105 @@ def split_instances(mask: np.ndarray, depth_m: np.ndarray, *, depth_jump_m: floa
     return instances
 
 
-def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrinsics, *,
-                warn_distance_m: float | None = None, depth_jump_m: float = 0.4, min_pixels: int = 50
-                ) -> tuple[list[Person], np.ndarray]:
-    """People in one frame, nearest first (ids 1..N), and the (H, W) instance map with those ids.
+def _join_stacked_parts(labels: np.ndarray, count: int, depth_m: np.ndarray, *, max_gap_rows: int,
+                        max_depth_ratio: float = 0.15) -> np.ndarray:
+    """Join the parts of one person that the mask broke apart (head, torso, legs): components stacked
+    one above the other (horizontal overlap at least half the narrower), at most max_gap_rows apart,
+    at mean depths within max_depth_ratio. Returns labels with each part's id replaced by its group's."""
+    if count > 64:  # a noisy mask: leave it as it is
+        return labels
+    boxes = find_objects(labels, max_label=count - 1)
+    valid = (labels > 0) & (depth_m > 0)
+    n = np.bincount(labels[valid], minlength=count)
+    mean_z = np.bincount(labels[valid], weights=depth_m[valid], minlength=count) / np.maximum(n, 1)
+    group = np.arange(count)
 
-    depth_m (H, W) metres (0 = unknown); person_mask (H, W) bool.
+    def root(i: int) -> int:
+        while group[i] != i:
+            i = group[i]
+        return i
+
+    for a in range(1, count):
+        for b in range(a + 1, count):
+            box_a, box_b = boxes[a - 1], boxes[b - 1]
+            if box_a is None or box_b is None or not (n[a] and n[b]):
+                continue
+            overlap = min(box_a[1].stop, box_b[1].stop) - max(box_a[1].start, box_b[1].start)
+            narrower = min(box_a[1].stop - box_a[1].start, box_b[1].stop - box_b[1].start)
+            gap = max(box_a[0].start, box_b[0].start) - min(box_a[0].stop, box_b[0].stop)
+            if (overlap >= 0.5 * narrower and gap <= max_gap_rows
+                    and abs(mean_z[a] - mean_z[b]) <= max_depth_ratio * min(mean_z[a], mean_z[b])):
+                group[root(b)] = root(a)
+    return np.array([root(i) for i in range(count)], np.int32)[labels]
+
+
+def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrinsics, *,
+                frame_hw: tuple[int, int] | None = None, warn_distance_m: float | None = None,
+                depth_jump_m: float = 0.4, min_pixels: int = 50) -> tuple[list[Person], np.ndarray]:
+    """People in one frame, nearest first (ids 1..N), and the (h, w) instance map with those ids.
+
+    depth_m (h, w) metres (0 = unknown) and person_mask (h, w) bool, at any resolution (the model's);
+    intrinsics and frame_hw (default (h, w)) are the frame's: boxes, pixels and foot points come back
+    in frame pixels. min_pixels counts frame pixels. All people are measured in one labelled pass.
     """
-    instances = split_instances(person_mask, depth_m, depth_jump_m=depth_jump_m, min_pixels=min_pixels)
+    h, w = depth_m.shape
+    frame_h, frame_w = frame_hw or (h, w)
+    sy, sx = frame_h / h, frame_w / w
+    k = intrinsics.scaled(1 / sx, 1 / sy)
+    instances = split_instances(person_mask, depth_m, depth_jump_m=depth_jump_m,
+                                min_pixels=max(1, round(min_pixels / (sx * sy))))
+    count = int(instances.max())
+    if count == 0:
+        return [], instances
+    labels = instances.ravel()
+    z = depth_m.ravel().astype(np.float64)
+    valid = (labels > 0) & (z > 0)
+    lab, z = labels[valid], z[valid]
+    rows, cols = np.divmod(np.flatnonzero(valid), w)
+    n = np.bincount(lab, minlength=count + 1)
+    area = np.bincount(labels, minlength=count + 1)
+    sums = [np.bincount(lab, weights=v, minlength=count + 1) for v in
+            ((cols - k.cx) * z / k.fx, (rows - k.cy) * z / k.fy, z)]
+    z_sorted = z[np.lexsort((z, lab))]  # grouped by label, ascending depth within each
+    starts = np.concatenate([[0], np.cumsum(n)[:-1]])
+
+    def quantile(i: int, q: float) -> float:
+        position = starts[i] + q * (n[i] - 1)
+        low = int(position)
+        high = min(low + 1, starts[i] + n[i] - 1)
+        return float(z_sorted[low] + (position - low) * (z_sorted[high] - z_sorted[low]))
+
     measured = []
-    for record in measure_people(depth_m, instances, intrinsics):
-        nearest = float(np.percentile(depth_m[(instances == record.id) & (depth_m > 0)], 5))
-        x, _, z = record.centroid_m
-        measured.append((record.id, dict(
-            distance_m=record.distance_m, nearest_m=nearest, centroid_m=record.centroid_m,
-            bearing_deg=math.degrees(math.atan2(x, z)), bbox=record.bbox, pixels=record.pixels,
+    for i, box in enumerate(find_objects(instances), start=1):
+        if box is None or n[i] == 0:
+            continue
+        centroid = tuple(float(total[i] / n[i]) for total in sums)
+        distance, nearest = quantile(i, 0.5), quantile(i, 0.05)
+        bottom = instances[box[0].stop - 1, box[1]] == i
+        foot_col = box[1].start + float(np.flatnonzero(bottom).mean())
+        measured.append((i, dict(
+            distance_m=distance, distance_raw_m=distance, distance_sources_m={"network": distance},
+            nearest_m=nearest, centroid_m=centroid, bearing_deg=math.degrees(math.atan2(centroid[0], centroid[2])),
+            bbox=(int(round(box[1].start * sx)), int(round(box[0].start * sy)), int(round(box[1].stop * sx)),
+                  int(round(box[0].stop * sy))),
+            pixels=int(round(area[i] * sx * sy)), foot_px=((foot_col + 0.5) * sx - 0.5, box[0].stop * sy - 0.5),
             too_close=warn_distance_m is not None and nearest < warn_distance_m)))
     measured.sort(key=lambda item: item[1]["distance_m"])
-    remap = np.zeros(int(instances.max()) + 1, np.int32)
+    remap = np.zeros(count + 1, np.int32)
     people = []
     for new_id, (original, fields) in enumerate(measured, start=1):
         remap[original] = new_id
         people.append(Person(id=new_id, **fields))
     return people, remap[instances]
+
+
+def detect_people(predictor, rgb: np.ndarray, *, intrinsics: tuple[float, float, float, float] | None = None,
+                  hfov_deg: float | None = None, camera: str = DEFAULT_CAMERA,
+                  warn_distance_m: float | None = None) -> list[Person]:
+    """The people in one (H, W, 3) uint8 RGB frame with a `hdes.Predictor`, nearest first (network
+    distances only; `hdes.perception.Perception` adds geometry, fusion and tracking over frames)."""
+    camera_k = intrinsics_for(rgb.shape[1], rgb.shape[0], intrinsics=intrinsics, hfov_deg=hfov_deg, camera=camera)
+    prediction = predictor.predict(rgb, intrinsics=camera_k)
+    people, _ = find_people(prediction.depth_m, prediction.person_mask, camera_k, frame_hw=prediction.frame_hw,
+                            warn_distance_m=warn_distance_m)
+    return people

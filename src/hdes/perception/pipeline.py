@@ -1,43 +1,49 @@
-"""`hdes run`: capture -> inference -> writing as a three-stage pipeline.
+"""`hdes run`: capture -> perception -> writing as a three-stage pipeline.
 
 Capture and writing run in their own threads with bounded queues. With a live camera the
-capture thread keeps only the newest frames and a slow writer drops annotated frames rather
-than stall capture; with files every frame is processed.
+capture thread keeps only the newest frames and a slow writer drops frames rather than stall
+capture; with files every frame is processed. Post-processing runs at the model's resolution;
+only the sinks that draw get an annotated picture, drawn once per frame on the writer thread.
 """
 
 from __future__ import annotations
 
-import json
 import queue
 import sys
 import threading
 import time
+from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from ..data.format import MAX_DEPTH_M
 from ..deploy.predictor import Predictor
-from ..visualize import INSTANCE_COLOURS, colorize_depth, overlay_instances
-from .people import Person, find_people, intrinsics_for
+from ..visualize import annotate
+from .geometry import GroundPlane
+from .people import Person
+from .perceive import Perception, PerceptionConfig
+from .sinks import (AnnotatedImagesSink, AnnotatedVideoSink, FrameResult, JsonLinesSink, Sink, StdoutSink,
+                    SummarySink, WindowSink)
 from .sources import Frame, open_source
 
+__all__ = ["RunConfig", "RunSummary", "FrameResult", "Sink", "annotate", "frame_record", "run"]
+
+#: the stages `hdes run --profile` reports, in pipeline order
+STAGES = ("decode", "preprocess", "network", "postprocess", "tracking", "draw", "encode", "write")
 _END = object()
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    out: Path | None = None
-    warn_distance_m: float | None = None
-    intrinsics: tuple[float, float, float, float] | None = None
-    hfov_deg: float | None = None
-    camera: str = "cad60"  # intrinsics preset when neither intrinsics nor hfov_deg is given
+    out: Path | None = None  # folder for people.jsonl and annotated.mp4 / annotated/*.png (created)
+    perception: PerceptionConfig = PerceptionConfig()
     show: bool = False
     json_stdout: bool = False
     max_frames: int | None = None
     video_fps: float = 10.0  # for the annotated video when the source has no rate
+    draw: bool = True  # False: JSON lines only, nothing drawn
 
 
 @dataclass
@@ -46,8 +52,9 @@ class RunSummary:
     skipped: int = 0
     dropped: int = 0
     wall_s: float = 0.0
-    latencies_ms: list[float] = field(default_factory=list)
+    latencies_ms: list[float] = field(default_factory=list)  # perception per frame: network + people
     outputs: list[str] = field(default_factory=list)
+    stage_ms: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
 
     @property
     def fps(self) -> float:
@@ -57,106 +64,111 @@ class RunSummary:
     def model_fps(self) -> float:
         return 1000 / float(np.median(self.latencies_ms)) if self.latencies_ms else 0.0
 
+    def profile(self) -> dict[str, float]:
+        """Median milliseconds per frame of each stage that ran (STAGES order)."""
+        return {stage: float(np.median(self.stage_ms[stage])) for stage in STAGES if self.stage_ms.get(stage)}
 
-def frame_record(frame: Frame, people: list[Person], latency_ms: float, shape) -> dict:
+    def profile_table(self) -> str:
+        rows = [f"{stage:<12} {ms:8.2f} ms" for stage, ms in self.profile().items()]
+        return "\n".join(["stage        median per frame", *rows])
+
+
+def frame_record(frame: Frame, people: list[Person], latency_ms: float, shape,
+                 plane: GroundPlane | None = None) -> dict:
+    """The JSON-lines record of one frame."""
     return {"frame": frame.index, "source": frame.name, "timestamp_s": round(frame.timestamp_s, 4),
             "latency_ms": round(latency_ms, 2), "width": int(shape[1]), "height": int(shape[0]),
+            "ground_plane": plane.to_dict() if plane is not None else None,
             "people": [p.to_dict() for p in people]}
 
 
-def annotate(rgb: np.ndarray, depth_m: np.ndarray, instances: np.ndarray, people: list[Person], fps: float,
-             max_depth_m: float = MAX_DEPTH_M) -> np.ndarray:
-    """RGB with person masks, boxes and distances | colourised depth. (H, 2W, 3) uint8 RGB."""
-    left = overlay_instances(rgb, instances.astype(np.int32))
-    right = colorize_depth(depth_m, max_depth_m)
-    scale = max(0.35, rgb.shape[0] / 600)
-    for person in people:
-        x0, y0, x1, y1 = person.bbox
-        colour = (255, 0, 0) if person.too_close else tuple(int(c) for c in INSTANCE_COLOURS[
-            (person.id - 1) % (len(INSTANCE_COLOURS) - 1) + 1])
-        for panel in (left, right):
-            cv2.rectangle(panel, (x0, y0), (x1 - 1, y1 - 1), colour, 1 if not person.too_close else 2)
-        label = f"{person.id}: {person.distance_m:.2f} m" + (" TOO CLOSE" if person.too_close else "")
-        cv2.putText(left, label, (x0, max(12, y0 - 4)), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(left, label, (x0, max(12, y0 - 4)), cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv2.LINE_AA)
-    cv2.putText(left, f"{fps:.1f} FPS", (4, rgb.shape[0] - 6), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
-                cv2.LINE_AA)
-    return np.concatenate([left, right], axis=1)
+def default_sinks(config: RunConfig, *, video: bool, fps: float) -> list[Sink]:
+    """The outputs the options ask for. Refuses an --out that is a file or holds an earlier run."""
+    sinks: list[Sink] = []
+    if config.json_stdout:
+        sinks.append(StdoutSink())
+    if config.out is not None:
+        out = Path(config.out)
+        if out.exists() and not out.is_dir():
+            raise ValueError(f"--out {out}: is a file; --out names a folder for the outputs (created if missing)")
+        earlier = [p.name for p in (out / "people.jsonl", out / "annotated.mp4", out / "annotated") if p.exists()]
+        if earlier:
+            raise ValueError(f"--out {out}: holds an earlier run's outputs ({', '.join(earlier)}); "
+                             "choose another folder or remove them")
+        sinks.append(JsonLinesSink(out / "people.jsonl"))
+        if config.draw and video:
+            sinks.append(AnnotatedVideoSink(out / "annotated.mp4", fps))
+            print(f"hdes run: {out / 'annotated.mp4'} becomes playable when the run ends (Ctrl-C included); "
+                  "people.jsonl is complete after every frame", file=sys.stderr, flush=True)
+        elif config.draw:
+            sinks.append(AnnotatedImagesSink(out / "annotated"))
+    if config.show:
+        sinks.append(WindowSink())
+    if not (config.out or config.json_stdout or config.show):
+        sinks.append(SummarySink())
+    return sinks
 
 
 class _Writer(threading.Thread):
-    """Annotates and writes frames: the annotated video or PNGs, and people.jsonl (flushed per frame)."""
+    """Draws each frame once (if a sink draws) and hands it to every sink, in frame order."""
 
-    def __init__(self, config: RunConfig, video: bool, fps: float, max_depth_m: float):
+    def __init__(self, sinks: list[Sink], summary: RunSummary, max_depth_m: float):
         super().__init__(daemon=True)
-        self.config, self.video, self.fps, self.max_depth_m = config, video, fps, max_depth_m
+        self.sinks, self.summary, self.max_depth_m = sinks, summary, max_depth_m
+        self.draws = any(getattr(sink, "draws", False) for sink in sinks)
         self.inbox: queue.Queue = queue.Queue(maxsize=32)
         self.error: BaseException | None = None
-        self.outputs: list[str] = []
-        self._writer = None
-        self._jsonl = None
-        if config.out:
-            config.out.mkdir(parents=True, exist_ok=True)
-            self._jsonl = open(config.out / "people.jsonl", "w")
-            self.outputs.append(str(config.out / "people.jsonl"))
 
     def run(self) -> None:
         try:
-            while (item := self.inbox.get()) is not _END:
-                self._write(*item)
+            while (result := self.inbox.get()) is not _END:
+                if self.draws:
+                    start = time.perf_counter()
+                    result.panel = annotate(result.frame.rgb, result.prediction.depth_m, result.instances,
+                                            result.people, result.fps, self.max_depth_m)
+                    result.speed_ms["draw"] = 1000 * (time.perf_counter() - start)
+                for sink in self.sinks:
+                    sink.write(result)
+                for stage, ms in result.speed_ms.items():
+                    self.summary.stage_ms[stage].append(ms)
         except BaseException as error:  # reported by the main thread
             self.error = error
         finally:
-            self._close()
-
-    def _write(self, frame: Frame, prediction, instances, people, record, fps) -> None:
-        if self._jsonl:
-            self._jsonl.write(json.dumps(record) + "\n")
-            self._jsonl.flush()
-        if self.config.json_stdout:
-            print(json.dumps(record), flush=True)
-        if not (self.config.out or self.config.show):
-            return
-        panel = annotate(frame.rgb, prediction.depth_m, instances, people, fps, self.max_depth_m)
-        bgr = cv2.cvtColor(panel, cv2.COLOR_RGB2BGR)
-        if self.config.out and self.video:
-            if self._writer is None:
-                path = self.config.out / "annotated.mp4"
-                self._writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps,
-                                               (bgr.shape[1], bgr.shape[0]))
-                self.outputs.append(str(path))
-            self._writer.write(bgr)
-        elif self.config.out:
-            folder = self.config.out / "annotated"
-            folder.mkdir(exist_ok=True)
-            cv2.imwrite(str(folder / f"{frame.name}.png"), bgr)
-            if str(folder) not in self.outputs:
-                self.outputs.append(str(folder))
-        if self.config.show:
-            cv2.imshow("hdes", bgr)
-            cv2.waitKey(1)
-
-    def _close(self) -> None:
-        if self._writer is not None:
-            self._writer.release()
-        if self._jsonl:
-            self._jsonl.close()
+            for sink in self.sinks:
+                try:
+                    sink.close()
+                except Exception as error:  # keep closing the others: their files stay valid
+                    self.error = self.error or error
 
 
-def run(source: str, predictor: Predictor, config: RunConfig = RunConfig()) -> RunSummary:
-    """Process a source to the end (or max_frames); outputs stay valid if it stops early."""
+def run(source: str, predictor: Predictor, config: RunConfig = RunConfig(), *,
+        sinks: list[Sink] | None = None) -> RunSummary:
+    """Process a source to the end (or max_frames); outputs stay valid if it stops early.
+
+    sinks: more outputs beside the ones config asks for (objects with write(FrameResult), close()).
+    """
     frames = open_source(source)
     summary = RunSummary()
-    writer = _Writer(config, video=not hasattr(frames, "paths"), fps=frames.fps or config.video_fps,
-                     max_depth_m=predictor.info.max_depth_m)
+    all_sinks = default_sinks(config, video=not hasattr(frames, "paths"), fps=frames.fps or config.video_fps)
+    all_sinks += list(sinks or [])
+    summary.outputs = [str(getattr(s, "path", None) or getattr(s, "folder", "")) for s in all_sinks
+                       if getattr(s, "path", None) or getattr(s, "folder", None)]
+    perception = Perception(predictor, config.perception)
+    writer = _Writer(all_sinks, summary, predictor.info.max_depth_m or MAX_DEPTH_M)
     inbox: queue.Queue = queue.Queue(maxsize=4)
     stop = threading.Event()
 
     def capture() -> None:
         try:
-            for count, frame in enumerate(frames):
-                if stop.is_set() or (config.max_frames is not None and count >= config.max_frames):
+            iterator = iter(frames)
+            count = 0
+            while not stop.is_set() and (config.max_frames is None or count < config.max_frames):
+                start = time.perf_counter()
+                frame = next(iterator, None)
+                if frame is None:
                     break
+                summary.stage_ms["decode"].append(1000 * (time.perf_counter() - start))
+                count += 1
                 if frames.live:  # keep the newest frames: never block the camera
                     while inbox.full():
                         try:
@@ -164,9 +176,7 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig()) -> R
                             summary.dropped += 1
                         except queue.Empty:
                             break
-                    inbox.put(frame)
-                else:
-                    inbox.put(frame)
+                inbox.put(frame)
         except BaseException as error:
             inbox.put(error)
         finally:
@@ -176,8 +186,6 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig()) -> R
     start = time.perf_counter()
     reader.start()
     writer.start()
-    fps = 0.0
-    intrinsics = None
     try:
         while (item := inbox.get()) is not _END:
             if isinstance(item, BaseException):
@@ -185,22 +193,20 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig()) -> R
             if writer.error:
                 raise writer.error
             tick = time.perf_counter()
-            prediction = predictor.predict(item.rgb)
-            if intrinsics is None:
-                h, w = item.rgb.shape[:2]
-                intrinsics = intrinsics_for(w, h, intrinsics=config.intrinsics, hfov_deg=config.hfov_deg,
-                                            camera=config.camera)
-            people, instances = find_people(prediction.depth_m, prediction.person_mask, intrinsics,
-                                            warn_distance_m=config.warn_distance_m)
+            perceived = perception(item.rgb, item.timestamp_s)
             latency = (time.perf_counter() - tick) * 1000
             summary.latencies_ms.append(latency)
+            for stage, ms in perceived.speed_ms.items():
+                summary.stage_ms[stage].append(ms)
             summary.frames += 1
-            fps = summary.frames / (time.perf_counter() - start)
-            record = frame_record(item, people, latency, item.rgb.shape)
+            record = frame_record(item, perceived.people, latency, item.rgb.shape, perceived.plane)
+            result = FrameResult(item, perceived.prediction, perceived.instances, perceived.people, record,
+                                 perception.intrinsics, perceived.plane,
+                                 summary.frames / (time.perf_counter() - start))
             if frames.live and writer.inbox.full():
                 summary.dropped += 1
             else:
-                writer.inbox.put((item, prediction, instances, people, record, fps))
+                writer.inbox.put(result)
     except KeyboardInterrupt:
         print("hdes run: interrupted; outputs so far are complete", file=sys.stderr)
     finally:
@@ -209,7 +215,6 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig()) -> R
         writer.join()
         summary.wall_s = time.perf_counter() - start
         summary.skipped = frames.skipped
-        summary.outputs = writer.outputs
     if writer.error:
         raise writer.error
     return summary

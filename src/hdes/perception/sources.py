@@ -17,7 +17,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 @dataclass(frozen=True)
 class Frame:
     index: int
-    name: str  # file stem, or "frame_000123" for videos and cameras
+    name: str  # file name ("x.png"), or "frame_000123" for videos and cameras
     timestamp_s: float  # from the start of the stream (video time, or wall time for cameras)
     rgb: np.ndarray  # (H, W, 3) uint8
 
@@ -41,13 +41,26 @@ class ImageFiles:
     def __iter__(self) -> Iterator[Frame]:
         index = 0
         for path in self.paths:
-            bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            bgr, problem = read_image(path)
             if bgr is None:
                 self.skipped += 1
-                _warn(f"{path}: unreadable image, skipped")
+                _warn(f"{path}: {problem}, skipped")
                 continue
-            yield Frame(index, path.stem, float(index), cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+            yield Frame(index, path.name, float(index), cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
             index += 1
+
+
+def read_image(path: Path) -> tuple[np.ndarray | None, str]:
+    """(H, W, 3) uint8 BGR, or None and why: unreadable, or truncated (a JPEG without its end marker
+    would decode with a grey lower part)."""
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        return None, f"cannot be read ({error.strerror})"
+    if data[:2] == b"\xff\xd8" and not data.rstrip(b"\x00\r\n ").endswith(b"\xff\xd9"):
+        return None, "truncated image (the JPEG stops before its end marker)"
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    return (bgr, "") if bgr is not None else (None, "unreadable image")
 
 
 class VideoCapture:

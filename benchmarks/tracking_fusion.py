@@ -1,0 +1,75 @@
+"""Tracking and fused distances of `hdes run` on synthetic clips with exact ground truth (every
+person's identity and distance in every frame): ID switches, missed / false person-frames, the
+median distance error of each source, radial velocity and time-to-contact errors. Its per-source
+robust sigmas are what `hdes.perception.geometry.SOURCE_REL_SIGMA` records.
+
+    python benchmarks/tracking_fusion.py [--clips 20] [--frames 20] [--json docs/tracking_fusion.json]
+
+Clips: the demo clip (`hdes demo`: approach scenario, seed 3, 60 frames) and --clips fresh
+CAD-60-like clips (random scenario, seeds 9100+, never used for training), each run through
+`hdes run` (JSON lines only) with the camera's intrinsics and height known (as a robot knows its
+mounting); the pitch is fitted from the predicted depth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+from hdes.data.format import read_index
+from hdes.data.synth.generator import SynthConfig, generate
+from hdes.data.synth.presets import get_preset
+from hdes.deploy.benchmark import cpu_name
+from hdes.deploy.predictor import Predictor
+from hdes.perception.demo import write_clip_video
+from hdes.perception.perceive import PerceptionConfig
+from hdes.perception.pipeline import RunConfig, run
+from hdes.perception.scoring import PeopleScore, score_people
+
+
+def score_clip(config: SynthConfig, predictor: Predictor, folder: Path, workers: int) -> PeopleScore:
+    generate(config, folder / "clip", workers=workers, progress=False)
+    truth = read_index(folder / "clip")
+    perception = PerceptionConfig(intrinsics=truth[0].intrinsics.as_tuple(),
+                                  camera_height_m=truth[0].extra["camera_height_m"])
+    run(str(write_clip_video(folder / "clip", folder / "clip.mp4")), predictor,
+        RunConfig(out=folder / "run", perception=perception, draw=False))
+    records = [json.loads(line) for line in (folder / "run" / "people.jsonl").read_text().splitlines()]
+    return score_people(records, truth, get_preset(config.preset).frame_dt_s)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--clips", type=int, default=20)
+    parser.add_argument("--frames", type=int, default=20, help="frames per fresh clip (default: %(default)s)")
+    parser.add_argument("--model", help="default: the shipped weights")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2, help="rendering processes")
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    predictor = Predictor(args.model, threads=args.threads)
+    sets = {"demo clip (approach, 60 frames)": [
+        SynthConfig(preset="cad60", frames=60, seed=3, sequence_length=60, scenario="approach")],
+        f"{args.clips} fresh CAD-60-like clips ({args.frames} frames each)": [
+        SynthConfig(preset="cad60", frames=args.frames, seed=9100 + i, sequence_length=args.frames)
+        for i in range(args.clips)]}
+    results = {"cpu": cpu_name(), "model": args.model or "shipped", "sets": {}}
+    everything = PeopleScore()
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, configs in sets.items():
+            score = PeopleScore()
+            for config in configs:
+                score.add(score_clip(config, predictor, Path(tmp) / f"{config.scenario}-{config.seed}", args.workers))
+            everything.add(score)
+            results["sets"][name] = score.summary()
+            print(json.dumps({name: results["sets"][name]}), flush=True)
+    results["all"] = everything.summary()
+    print(json.dumps({"all": results["all"]}), flush=True)
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,175 @@
+"""Distances from geometry: the floor plane, each person's foot point on it, a human-height prior,
+and their inverse-variance fusion with the network's depth.
+
+Camera frame: x right, y down, z forward, metres; pixel coordinates (u, v) with pixel centres at
+integers, so that a pixel's ray is ((u - cx) / fx, (v - cy) / fy, 1).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..data.format import Intrinsics
+
+#: adult body height (m), the height prior: about 1.70 m +- 0.09 m
+PERSON_HEIGHT_M = 1.70
+
+#: Relative error (1.4826 * median absolute deviation of (estimate - truth) / truth) of each distance
+#: source, measured by benchmarks/measure_distance_errors.py (shipped weights, 20 fresh CAD-60-like
+#: clips, camera height known; docs/BENCHMARKS.md "Tracking and fused distances"). The network's
+#: figure belongs to the shipped weights: rerun the script after training new ones.
+SOURCE_REL_SIGMA = {"network": 0.09, "ground_plane": 0.04, "height_prior": 0.06}
+
+
+@dataclass(frozen=True)
+class GroundPlane:
+    """The floor in the camera frame: the points X (m) with normal . X = height_m.
+
+    normal: unit vector pointing down (towards the floor) in camera coordinates; height_m: the
+    camera's height above the floor. source: "given" (mounting), "fitted" or "fitted normal".
+    """
+
+    normal: tuple[float, float, float]
+    height_m: float
+    source: str = "given"
+
+    @staticmethod
+    def from_mounting(height_m: float, pitch_deg: float) -> GroundPlane:
+        """A level camera height_m above the floor, tilted down by pitch_deg."""
+        if not (height_m > 0 and math.isfinite(height_m)):
+            raise ValueError(f"--camera-height {height_m} is not a height in metres above the floor")
+        if not -90 < pitch_deg < 90:
+            raise ValueError(f"--camera-pitch {pitch_deg} is not a pitch in degrees (down is positive)")
+        p = math.radians(pitch_deg)
+        return GroundPlane((0.0, math.cos(p), math.sin(p)), float(height_m))
+
+    @property
+    def pitch_deg(self) -> float:
+        """How far the optical axis looks down, degrees."""
+        return math.degrees(math.atan2(self.normal[2], self.normal[1]))
+
+    def depth_at(self, u: float, v: float, k: Intrinsics) -> float | None:
+        """Camera z (m) of the floor seen at pixel (u, v); None at or above the horizon."""
+        along = self.normal[0] * (u - k.cx) / k.fx + self.normal[1] * (v - k.cy) / k.fy + self.normal[2]
+        return self.height_m / along if along > 0.02 else None
+
+    def to_dict(self) -> dict:
+        return {"height_m": round(self.height_m, 4), "pitch_deg": round(self.pitch_deg, 2), "source": self.source}
+
+
+def backproject(depth_m: np.ndarray, k: Intrinsics) -> np.ndarray:
+    """(h, w) depth (m) with intrinsics at the same resolution -> (h, w, 3) camera points (m)."""
+    h, w = depth_m.shape
+    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+    return np.stack([(u - k.cx) / k.fx * depth_m, (v - k.cy) / k.fy * depth_m, depth_m], axis=-1)
+
+
+def fit_ground_plane(depth_m: np.ndarray, k: Intrinsics, *, exclude: np.ndarray | None = None,
+                     height_m: float | None = None, iterations: int = 80, max_points: int = 2000,
+                     seed: int = 0) -> GroundPlane | None:
+    """RANSAC plane on the 3D points of the lower 40 % of the image (excluding `exclude`, e.g. people).
+
+    depth_m (h, w) m and k at that resolution. The plane must face the camera from below (its normal
+    within 60 degrees of the camera's down axis). With height_m (the known mounting height) only
+    the normal is taken from the depth, so the plane keeps the metric scale of the mounting.
+    None when too few points agree.
+    """
+    h = depth_m.shape[0]
+    points = backproject(depth_m, k)[int(0.6 * h):]
+    keep = points[..., 2] > 0
+    if exclude is not None:
+        keep &= ~exclude[int(0.6 * h):]
+    points = points[keep].astype(np.float64)
+    if len(points) < 30:
+        return None
+    rng = np.random.default_rng(seed)
+    if len(points) > max_points:
+        points = points[rng.choice(len(points), max_points, replace=False)]
+    tolerance = 0.03 + 0.02 * points[:, 2]  # metres: grows with depth like the depth error
+    best, best_count = None, 0
+    for _ in range(iterations):
+        a, b, c = points[rng.choice(len(points), 3, replace=False)]
+        normal = np.cross(b - a, c - a)
+        norm = np.linalg.norm(normal)
+        if norm < 1e-9:
+            continue
+        normal = normal / norm * (1 if normal[1] > 0 else -1)
+        if normal[1] < 0.5:  # a wall or a table edge, not the floor
+            continue
+        inliers = np.abs(points @ normal - normal @ a) < tolerance
+        if inliers.sum() > best_count:
+            best, best_count = inliers, int(inliers.sum())
+    if best is None or best_count < max(30, 0.15 * len(points)):
+        return None
+    inliers = points[best]
+    for _ in range(3):  # least squares on the inliers, then again on those that fit it well
+        centre = inliers.mean(axis=0)
+        normal = np.linalg.svd(inliers - centre)[2][-1]
+        normal = normal * (1 if normal[1] > 0 else -1)
+        residual = np.abs((inliers - centre) @ normal)
+        inliers = inliers[residual <= max(0.005, 2.5 * 1.4826 * float(np.median(residual)))]
+    if height_m is not None:
+        return GroundPlane(tuple(float(v) for v in normal), float(height_m), "fitted normal")
+    return GroundPlane(tuple(float(v) for v in normal), float(normal @ centre), "fitted")
+
+
+def foot_distance(foot_px: tuple[float, float], bbox: tuple[int, int, int, int], plane: GroundPlane,
+                  k: Intrinsics, frame_hw: tuple[int, int], floor_depth_m: float | None) -> float | None:
+    """Distance (camera z, m) of a person standing on the plane at its lowest mask point.
+
+    foot_px and bbox in frame pixels, k the frame's intrinsics. None when the feet may be cut by
+    the image border, or when the floor just below the feet is not where the plane says
+    (floor_depth_m: the predicted depth there; None or far off means something hides the feet).
+    """
+    if bbox[3] >= frame_hw[0] - 1:
+        return None
+    z = plane.depth_at(*foot_px, k)
+    if z is None or floor_depth_m is None:
+        return None
+    below = plane.depth_at(foot_px[0], min(foot_px[1] + 0.02 * frame_hw[0], frame_hw[0] - 1), k)
+    if below is None or abs(floor_depth_m - below) > 0.3 * below:
+        return None
+    return z
+
+
+def height_prior_distance(foot_px: tuple[float, float], top_px: float, plane: GroundPlane, k: Intrinsics,
+                          height_m: float = PERSON_HEIGHT_M) -> float | None:
+    """Distance (camera z of the foot point, m) at which an upright person height_m tall, feet at
+    foot_px, has the top of the head at image row top_px (frame pixels; only the plane's normal,
+    i.e. which way is up, is used)."""
+    _, ny, nz = plane.normal
+    b = (top_px - k.cy) / k.fy
+    denominator = (foot_px[1] - k.cy) / k.fy - b  # the person's image height, normalised units
+    if denominator <= 0.01:
+        return None
+    z = height_m * (ny - b * nz) / denominator  # head = foot point - height_m * normal projects to row top_px
+    return z if z > 0 else None
+
+
+def fuse_distances(estimates: dict[str, float | None], rel_sigma: dict[str, float] = SOURCE_REL_SIGMA
+                   ) -> tuple[float, float, tuple[str, ...]]:
+    """Inverse-variance weighted distance from the available sources.
+
+    estimates: source -> distance (m) or None; each source's standard deviation is rel_sigma[source]
+    times its estimate. A source more than 3 standard deviations (of the difference) from the
+    network's estimate is left out: a hidden foot or a bent person, not a measurement.
+    Returns (distance_m, its standard deviation in m, the sources used).
+    """
+    given = {name: d for name, d in estimates.items() if d is not None and d > 0 and math.isfinite(d)}
+    if not given:
+        raise ValueError("no distance estimate to fuse")
+
+    def combine(names: tuple[str, ...]) -> tuple[float, float]:
+        weights = {n: 1 / (rel_sigma[n] * given[n]) ** 2 for n in names}
+        total = sum(weights.values())
+        return sum(weights[n] * given[n] for n in names) / total, total ** -0.5
+
+    used = tuple(given)
+    if "network" in given:  # the network is the anchor: a geometric source must agree with it
+        used = tuple(name for name in given if name == "network" or abs(given[name] - given["network"])
+                     <= 3 * math.hypot(rel_sigma[name] * given[name], rel_sigma["network"] * given["network"]))
+    distance, sigma = combine(used)
+    return distance, sigma, used

@@ -1,0 +1,130 @@
+"""Frame by frame: the network's prediction -> people -> distances fused with geometry -> tracks
+and warnings. The per-frame core of `hdes run`, usable alone from Python:
+
+    perception = Perception(hdes.Predictor(), PerceptionConfig(camera_height_m=1.2))
+    for timestamp_s, rgb in frames:                     # (H, W, 3) uint8, in time order
+        people = perception(rgb, timestamp_s).people    # track ids, fused + smoothed distances
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..cameras import DEFAULT_CAMERA
+from ..deploy.processing import Prediction
+from .geometry import (SOURCE_REL_SIGMA, GroundPlane, fit_ground_plane, foot_distance, fuse_distances,
+                       height_prior_distance)
+from .people import Person, find_people, intrinsics_for
+from .tracking import PersonTracker, TrackerConfig
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    intrinsics: tuple[float, float, float, float] | None = None  # fx, fy, cx, cy of the frames, pixels
+    hfov_deg: float | None = None  # or a horizontal field of view
+    camera: str = DEFAULT_CAMERA  # or a camera preset (hdes.cameras)
+    camera_height_m: float | None = None  # mounting height above the floor
+    camera_pitch_deg: float | None = None  # mounting tilt, down positive; fitted from the depth when None
+    warn_distance_m: float | None = None  # flag people nearer than this ...
+    warn_ttc_s: float | None = None  # ... or about to be (time to contact below this)
+    track: bool = True
+    tracker: TrackerConfig = TrackerConfig()
+    refit_every: int = 10  # frames between floor-plane fits (the camera is assumed mounted)
+
+
+@dataclass
+class Perceived:
+    """One frame's result: the prediction (model resolution), instance ids (h, w) int32 matching
+    Person.id, the people, the floor plane in use (or None) and the time of each stage (ms)."""
+
+    prediction: Prediction
+    instances: np.ndarray
+    people: list[Person]
+    plane: GroundPlane | None
+    speed_ms: dict[str, float] = field(default_factory=dict)
+
+
+class Perception:
+    """predictor + camera + floor + tracker, fed one frame at a time."""
+
+    def __init__(self, predictor, config: PerceptionConfig = PerceptionConfig()):
+        self.predictor, self.config = predictor, config
+        self.tracker = PersonTracker(config.tracker) if config.track else None
+        self.intrinsics = None
+        self.plane: GroundPlane | None = None
+        if config.camera_height_m is not None and config.camera_pitch_deg is not None:
+            self.plane = GroundPlane.from_mounting(config.camera_height_m, config.camera_pitch_deg)
+        elif config.camera_pitch_deg is not None:
+            raise ValueError("--camera-pitch needs --camera-height (the floor's distance below the camera)")
+        self._frames = 0
+
+    def __call__(self, rgb: np.ndarray, timestamp_s: float) -> Perceived:
+        c = self.config
+        if self.intrinsics is None:
+            self.intrinsics = intrinsics_for(rgb.shape[1], rgb.shape[0], intrinsics=c.intrinsics,
+                                             hfov_deg=c.hfov_deg, camera=c.camera)
+        prediction = self.predictor.predict(rgb, intrinsics=self.intrinsics)
+        start = time.perf_counter()
+        people, instances = find_people(prediction.depth_m, prediction.person_mask, self.intrinsics,
+                                        frame_hw=prediction.frame_hw)
+        self._update_plane(prediction)
+        fused = [self._fuse(person, prediction) for person in people]
+        people = [person for person, _ in fused]
+        tracked = time.perf_counter()
+        if self.tracker is not None:
+            people = self.tracker.update(people, timestamp_s, [sigma for _, sigma in fused])
+        people = [replace(p, too_close=self._too_close(p)) for p in people]
+        done = time.perf_counter()
+        self._frames += 1
+        speed = {**prediction.speed_ms, "postprocess": prediction.speed_ms.get("postprocess", 0.0)
+                 + 1000 * (tracked - start), "tracking": 1000 * (done - tracked)}
+        return Perceived(prediction, instances, people, self.plane, speed)
+
+    def _update_plane(self, prediction: Prediction) -> None:
+        c = self.config
+        if self.plane is not None and (self.plane.source == "given" or self._frames % c.refit_every):
+            return
+        k = self.intrinsics.scaled(prediction.depth_m.shape[1] / prediction.frame_hw[1],
+                                   prediction.depth_m.shape[0] / prediction.frame_hw[0])
+        fitted = fit_ground_plane(prediction.depth_m, k, exclude=prediction.person_mask,
+                                  height_m=c.camera_height_m, seed=self._frames)
+        if fitted is not None and self.plane is not None:  # a mounted camera: average the fits
+            normal = np.add(self.plane.normal, fitted.normal)
+            fitted = GroundPlane(tuple(float(v) for v in normal / np.linalg.norm(normal)),
+                                 (self.plane.height_m + fitted.height_m) / 2, fitted.source)
+        self.plane = fitted or self.plane
+
+    def _fuse(self, person: Person, prediction: Prediction) -> tuple[Person, float]:
+        """The person with its distance from every source that applies, fused; and its sigma (m)."""
+        network = person.distance_m
+        sources = {"network": network}
+        plane = self.plane
+        if plane is not None and plane.source != "fitted":  # a metric floor: the mounting height is known
+            h, w = prediction.depth_m.shape
+            frame_h, frame_w = prediction.frame_hw
+            u, v = person.foot_px
+            below_row = min(h - 1, int((v + 0.5) * h / frame_h) + 1)
+            below = float(prediction.depth_m[below_row, min(w - 1, max(0, int((u + 0.5) * w / frame_w)))])
+            foot = foot_distance(person.foot_px, person.bbox, plane, self.intrinsics, prediction.frame_hw,
+                                 below if below > 0 else None)
+            sources["ground_plane"] = foot
+            x0, y0, x1, y1 = person.bbox
+            whole = foot is not None and y0 > 1 and (y1 - y0) >= 1.6 * (x1 - x0)  # upright, head in view
+            sources["height_prior"] = (height_prior_distance(person.foot_px, y0 - 0.5, plane, self.intrinsics)
+                                       if whole else None)
+        distance, sigma, used = fuse_distances(sources, SOURCE_REL_SIGMA)
+        scale = distance / network
+        x, y, z = person.centroid_m
+        position = (x / z * distance, y / z * distance, distance)  # the centroid's ray at the fused distance
+        return replace(person, distance_m=distance, distance_raw_m=distance, nearest_m=person.nearest_m * scale,
+                       centroid_m=position, distance_sources_m=sources, distance_sources=used), sigma
+
+    def _too_close(self, person: Person) -> bool:
+        c = self.config
+        near = c.warn_distance_m is not None and person.nearest_m < c.warn_distance_m
+        soon = (c.warn_ttc_s is not None and person.time_to_contact_s is not None
+                and person.time_to_contact_s < c.warn_ttc_s)
+        return bool(near or soon)

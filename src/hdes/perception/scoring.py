@@ -1,0 +1,117 @@
+"""`hdes run` output scored against exact ground truth (synthetic clips know every person's
+identity and distance in every frame): detection, identity, distance per source, velocity."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from ..data.format import FrameRecord
+from .tracking import box_iou
+
+#: the distance estimates scored, as named in a person's `distance_sources_m`, then the fused ones
+DISTANCES = ("network", "ground_plane", "height_prior", "fused", "fused_smoothed")
+
+
+@dataclass
+class PeopleScore:
+    """Counts over person-frames and signed errors; `summary()` gives the medians."""
+
+    person_frames: int = 0  # ground-truth people over all frames
+    matched: int = 0
+    missed: int = 0  # ground-truth people with no predicted person (box IoU below min_iou)
+    false: int = 0  # predicted people with no ground-truth person
+    id_switches: int = 0  # a ground-truth person matched to another track id than before
+    relative_errors: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))  # (est - gt) / gt
+    velocity_errors_mps: list[float] = field(default_factory=list)  # predicted - true, every tracked person
+    approach_velocity_errors_mps: list[float] = field(default_factory=list)  # people approaching > 0.3 m/s
+    ttc_relative_errors: list[float] = field(default_factory=list)  # approaching; none predicted counts 1.0
+
+    def add(self, other: PeopleScore) -> None:
+        for name in ("person_frames", "matched", "missed", "false", "id_switches"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+        for name, values in other.relative_errors.items():
+            self.relative_errors[name].extend(values)
+        self.velocity_errors_mps += other.velocity_errors_mps
+        self.approach_velocity_errors_mps += other.approach_velocity_errors_mps
+        self.ttc_relative_errors += other.ttc_relative_errors
+
+    @property
+    def median_rel(self) -> float | None:
+        """Median |relative error| of the reported (fused, smoothed) distance."""
+        return _median_abs(self.relative_errors["fused_smoothed"])
+
+    def summary(self) -> dict:
+        per_100 = 100 / max(self.person_frames, 1)
+        return {
+            "person_frames": self.person_frames,
+            "id_switches_per_100": round(self.id_switches * per_100, 2),
+            "missed_per_100": round(self.missed * per_100, 1), "false_per_100": round(self.false * per_100, 1),
+            "median_abs_rel": {name: _median_abs(self.relative_errors[name]) for name in DISTANCES},
+            "median_rel_bias": {name: _median(self.relative_errors[name]) for name in DISTANCES},
+            "rel_sigma": {name: _robust_sigma(self.relative_errors[name]) for name in DISTANCES},
+            "estimates": {name: len(self.relative_errors[name]) for name in DISTANCES},
+            "radial_velocity_median_abs_mps": _median_abs(self.velocity_errors_mps),
+            "approach_velocity_median_abs_mps": _median_abs(self.approach_velocity_errors_mps),
+            "ttc_median_abs_rel": _median_abs(self.ttc_relative_errors), "ttc_frames": len(self.ttc_relative_errors),
+        }
+
+
+def _median(values) -> float | None:
+    return round(float(np.median(values)), 4) if len(values) else None
+
+
+def _median_abs(values) -> float | None:
+    return _median(np.abs(values)) if len(values) else None
+
+
+def _robust_sigma(values) -> float | None:
+    """1.4826 * median absolute deviation: the standard deviation of the bulk, outliers aside."""
+    return round(1.4826 * float(np.median(np.abs(np.asarray(values) - np.median(values)))), 4) if len(values) else None
+
+
+def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: float, min_iou: float = 0.3
+                 ) -> PeopleScore:
+    """records: `hdes run`'s JSON-lines dicts of one clip, in order; truth: the clip's FrameRecords
+    (same frames, one sequence). Predicted and true people are matched by box IoU (Hungarian)."""
+    score = PeopleScore()
+    true_distance: dict[int, dict[int, float]] = defaultdict(dict)  # person id -> frame -> distance
+    for step, frame in enumerate(truth):
+        for person in frame.people or ():
+            true_distance[person.id][step] = person.distance_m
+    last_track: dict[int, int] = {}
+    for record in records:
+        step = record["frame"]
+        predicted, gt = record["people"], list(truth[step].people or ())
+        matches = []
+        if predicted and gt:
+            iou = box_iou(np.array([p["bbox"] for p in predicted], float), np.array([t.bbox for t in gt], float))
+            matches = [(i, j) for i, j in zip(*linear_sum_assignment(-iou)) if iou[i, j] >= min_iou]
+        score.person_frames += len(gt)
+        score.matched += len(matches)
+        score.missed += len(gt) - len(matches)
+        score.false += len(predicted) - len(matches)
+        for i, j in matches:
+            person, true = predicted[i], gt[j]
+            if person["track_id"] is not None:
+                if true.id in last_track and last_track[true.id] != person["track_id"]:
+                    score.id_switches += 1
+                last_track[true.id] = person["track_id"]
+            estimates = {**person["distance_sources_m"], "fused": person["distance_raw_m"],
+                         "fused_smoothed": person["distance_m"]}
+            for name, value in estimates.items():
+                if value is not None:
+                    score.relative_errors[name].append((value - true.distance_m) / true.distance_m)
+            series = true_distance[true.id]
+            if person["radial_velocity_mps"] is None or step - 1 not in series or step + 1 not in series:
+                continue
+            velocity = (series[step + 1] - series[step - 1]) / (2 * frame_dt_s)
+            score.velocity_errors_mps.append(person["radial_velocity_mps"] - velocity)
+            if velocity < -0.3:
+                score.approach_velocity_errors_mps.append(person["radial_velocity_mps"] - velocity)
+                ttc, predicted_ttc = true.distance_m / -velocity, person["time_to_contact_s"]
+                score.ttc_relative_errors.append(1.0 if predicted_ttc is None else (predicted_ttc - ttc) / ttc)
+    return score

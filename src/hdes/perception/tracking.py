@@ -1,0 +1,146 @@
+"""People over time: a constant-velocity Kalman filter on each person's 3D position and
+Hungarian assignment (`scipy.optimize.linear_sum_assignment`) on box IoU and 3D distance,
+in the manner of SORT / ByteTrack, on numpy alone."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from .people import Person
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    max_missed_frames: int = 10  # a track not seen for more frames is dropped
+    gate_m: float = 1.0  # a detection farther than this from a track's prediction (plus max_speed_mps
+    max_speed_mps: float = 2.5  # times the time since it was last seen) cannot continue it ...
+    min_iou: float = 0.3  # ... unless their boxes overlap at least this much
+    accel_mps2: float = 1.5  # process noise: typical acceleration of a walking person
+    lateral_sigma_m: float = 0.05  # measurement noise across the line of sight, beside the fused depth's
+    approach_mps: float = 0.1  # below this approach speed there is no time to contact
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, 4) and (M, 4) boxes x0, y0, x1, y1 -> (N, M) intersection over union."""
+    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
+    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
+    x1 = np.minimum(a[:, None, 2], b[None, :, 2])
+    y1 = np.minimum(a[:, None, 3], b[None, :, 3])
+    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
+    area = lambda box: (box[:, 2] - box[:, 0]) * (box[:, 3] - box[:, 1])  # noqa: E731
+    union = area(a)[:, None] + area(b)[None, :] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-9), 0.0)
+
+
+class _Track:
+    """State (x, y, z, vx, vy, vz) in metres and m/s with its (6, 6) covariance."""
+
+    def __init__(self, track_id: int, position: np.ndarray, noise: np.ndarray, box, timestamp_s: float):
+        self.id = track_id
+        self.state = np.concatenate([position, np.zeros(3)])
+        self.cov = np.diag(np.concatenate([noise, np.full(3, 1.0)]))  # speed unknown: ~1 m/s
+        self.box = np.asarray(box, np.float64)
+        self.seen_s = timestamp_s
+        self.age = 1
+        self.missed = 0
+
+    def predicted(self, dt: float) -> np.ndarray:
+        return self.state[:3] + dt * self.state[3:]
+
+    def predict(self, dt: float, accel: float) -> None:
+        f = np.eye(6)
+        f[:3, 3:] = dt * np.eye(3)
+        q1 = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * accel**2  # white-noise acceleration
+        q = np.zeros((6, 6))
+        for axis in range(3):
+            q[np.ix_([axis, axis + 3], [axis, axis + 3])] = q1
+        self.state = f @ self.state
+        self.cov = f @ self.cov @ f.T + q
+
+    def correct(self, position: np.ndarray, noise: np.ndarray) -> None:
+        h = np.eye(3, 6)
+        s = h @ self.cov @ h.T + np.diag(noise)
+        gain = self.cov @ h.T @ np.linalg.inv(s)
+        self.state = self.state + gain @ (position - h @ self.state)
+        self.cov = (np.eye(6) - gain @ h) @ self.cov
+
+
+class PersonTracker:
+    """Gives each person a track id that persists over frames, and a smoothed distance, radial
+    velocity and time to contact.
+
+        tracker = PersonTracker()
+        people = tracker.update(people, timestamp_s, sigmas_m)   # once per frame, in time order
+    """
+
+    def __init__(self, config: TrackerConfig = TrackerConfig()):
+        self.config = config
+        self.tracks: list[_Track] = []
+        self._next_id = 1
+        self._last_s: float | None = None
+
+    def update(self, people: list[Person], timestamp_s: float, sigmas_m: list[float] | None = None) -> list[Person]:
+        """people: this frame's detections (centroid_m at the fused distance); sigmas_m: each one's
+        distance standard deviation (m). Returns them with the track fields filled."""
+        c = self.config
+        dt = 0.0 if self._last_s is None else max(0.0, timestamp_s - self._last_s)
+        self._last_s = timestamp_s
+        for track in self.tracks:
+            track.predict(dt, c.accel_mps2)
+        sigmas = sigmas_m if sigmas_m is not None else [0.1 * p.distance_m for p in people]
+        positions = np.array([p.centroid_m for p in people], np.float64).reshape(-1, 3)
+        noises = [self._noise(pos, sigma) for pos, sigma in zip(positions, sigmas)]
+        matches = self._assign(people, positions, timestamp_s)
+        out: list[Person | None] = [None] * len(people)
+        matched_tracks = set()
+        for t, d in matches:
+            track = self.tracks[t]
+            track.correct(positions[d], noises[d])
+            track.box, track.seen_s, track.missed = np.asarray(people[d].bbox, np.float64), timestamp_s, 0
+            track.age += 1
+            matched_tracks.add(t)
+            out[d] = self._report(people[d], track)
+        for t, track in enumerate(self.tracks):
+            if t not in matched_tracks:
+                track.missed += 1
+        self.tracks = [t for t in self.tracks if t.missed <= c.max_missed_frames]
+        for d, person in enumerate(people):
+            if out[d] is None:
+                track = _Track(self._next_id, positions[d], noises[d], person.bbox, timestamp_s)
+                self._next_id += 1
+                self.tracks.append(track)
+                out[d] = self._report(person, track)
+        return out  # type: ignore[return-value]
+
+    def _noise(self, position: np.ndarray, sigma_m: float) -> np.ndarray:
+        """Variances (m^2) of a measured position: the depth error scales x and y with z."""
+        z = max(position[2], 1e-3)
+        lateral = self.config.lateral_sigma_m
+        return np.array([(lateral + abs(position[0] / z) * sigma_m) ** 2,
+                         (lateral + abs(position[1] / z) * sigma_m) ** 2, sigma_m**2])
+
+    def _assign(self, people: list[Person], positions: np.ndarray, timestamp_s: float) -> list[tuple[int, int]]:
+        if not self.tracks or not people:
+            return []
+        c = self.config
+        predicted = np.array([t.state[:3] for t in self.tracks])
+        distance = np.linalg.norm(predicted[:, None] - positions[None], axis=-1)
+        iou = box_iou(np.array([t.box for t in self.tracks]), np.array([p.bbox for p in people], np.float64))
+        gate = c.gate_m + c.max_speed_mps * np.array([timestamp_s - t.seen_s for t in self.tracks])[:, None]
+        allowed = (distance < gate) | (iou >= c.min_iou)
+        cost = (1 - iou) + np.minimum(distance / gate, 2.0)
+        cost = np.where(allowed, cost, 1e6)
+        rows, cols = linear_sum_assignment(cost)
+        return [(int(r), int(k)) for r, k in zip(rows, cols) if allowed[r, k]]
+
+    def _report(self, person: Person, track: _Track) -> Person:
+        """The person with its track's smoothed distance (the filtered depth), velocity and age."""
+        z, vz = float(track.state[2]), float(track.state[5])
+        tracked = track.age > 1
+        velocity = vz if tracked else None
+        ttc = z / -vz if tracked and vz < -self.config.approach_mps else None
+        return replace(person, track_id=track.id, distance_m=z if tracked else person.distance_m,
+                       radial_velocity_mps=velocity, time_to_contact_s=ttc, track_age_frames=track.age)
