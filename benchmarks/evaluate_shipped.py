@@ -1,9 +1,11 @@
-"""Evaluate the shipped weights on freshly generated synthetic test sets (one per preset).
+"""Evaluate the shipped weights on fresh synthetic scenes: one test set per camera preset, plus
+the cross-camera test (a 90 deg, 640x480 camera with and without its intrinsics).
 
     python benchmarks/evaluate_shipped.py [--frames 200] [--weights PATH] [--out docs/model_card_eval.json]
 
-The test sets use seed 9000 + k, which no training run uses, and are rendered at each preset's
-native resolution; the Predictor resizes frames to the model's input size.
+The test sets use seeds 9000 + k, which no training run uses, at each preset's native
+resolution; the Predictor's resizing is reproduced by `hdes eval` (frames resized to the
+model's input size). Every frame of a fresh set is unseen, so all of them are evaluated.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.predictor import default_model_path
 from hdes.engine.evaluate import format_table, run_evaluation
 
-PRESETS = ("cad60", "cad120", "epfl")
+#: test set -> (preset, seed); "robot" is the 90 deg 640x480 camera of the cross-camera test
+TEST_SETS = {"cad60": ("cad60", 9000), "cad120": ("cad120", 9001), "epfl": ("epfl", 9002), "robot": ("robot", 9003)}
 
 
 def main() -> None:
@@ -26,14 +29,19 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("runs/model_card"))
     parser.add_argument("--out", type=Path, default=Path("docs/model_card_eval.json"))
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--sets", default=",".join(TEST_SETS), help="comma-separated subset of: " + ", ".join(TEST_SETS))
     args = parser.parse_args()
     results = {}
-    for k, preset in enumerate(PRESETS):
-        data = args.work / preset
-        generate(SynthConfig(preset=preset, frames=args.frames, seed=9000 + k), data, workers=args.workers)
-        # every frame of a fresh set is unseen: evaluate them all
-        run_evaluation(args.weights, data, split="all", json_out=args.work / f"{preset}.json", workers=args.workers)
-        results[preset] = json.loads((args.work / f"{preset}.json").read_text())
+    for name in args.sets.split(","):
+        preset, seed = TEST_SETS[name]
+        data = args.work / name
+        generate(SynthConfig(preset=preset, frames=args.frames, seed=seed), data, workers=args.workers)
+        runs = {name: True, f"{name}, intrinsics not given": False} if name == "robot" else {name: True}
+        for label, use_intrinsics in runs.items():
+            out = args.work / f"{label.replace(', ', '-').replace(' ', '_')}.json"
+            run_evaluation(args.weights, data, split="all", json_out=out, workers=args.workers,
+                           use_intrinsics=use_intrinsics)
+            results[label] = json.loads(out.read_text())
     args.out.write_text(json.dumps(results, indent=2) + "\n")
     print(format_table(results, title="Metric"))
 

@@ -159,3 +159,43 @@ def test_bad_checkpoints_give_one_clear_error(synth_set, tmp_path, capsys):
         errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
         assert len(errors) == 1 and message in errors[0], errors
     shutil.rmtree(tmp_path / "run")
+
+
+COMMITTED_FP32 = Path(__file__).resolve().parent.parent / "checkpoints" / "hdesnet_latest_fp32.safetensors"
+
+
+def test_a_stage_starts_from_the_committed_fp32_weights(synth_set, tmp_path):
+    """The next sitting (or a fresh machine) continues with --init from the committed fp32 weights."""
+    from safetensors.torch import load_file
+
+    from hdes.engine.distributed import setup
+    from hdes.engine.trainer import restore
+
+    committed = load_file(str(COMMITTED_FP32))
+    assert all(v.dtype in (torch.float32, torch.int64) for v in committed.values())
+    stage = config(synth_set, tmp_path / "stage", model_options={}, resize=(64, 80), init=str(COMMITTED_FP32),
+                   canonical_focal_ratio=0.809375, depth_loss="silog", person_depth_weight=2.0,
+                   recipe=resolve_recipe("finetune", epochs=1, batch_size=4))
+    state = restore(stage, setup("cpu"), None, steps_per_epoch=5)
+    for name, value in state.model.state_dict().items():
+        assert torch.equal(value, committed[name]), name
+    assert main(["train", "--data", str(synth_set), "--out", str(tmp_path / "cli"), "--init", str(COMMITTED_FP32),
+                 "--recipe", "finetune", "--batch-size", "4", "--resize", "64x80", "--workers", "0",
+                 "--depth-loss", "silog", "--canonical-focal-ratio", "0.809375", "--max-steps", "2"]) == 0
+    assert len(losses(tmp_path / "cli")) == 2
+
+
+@pytest.mark.parametrize("schedule", ["step", "cosine", "onecycle"])
+def test_schedules_start_and_end_where_they_should(schedule):
+    from hdes.engine.trainer import lr_factor
+
+    cfg = config(Path("."), Path("."), recipe=resolve_recipe("quick", epochs=4, lr_step_epochs=2, lr_gamma=0.5,
+                                                            schedule=schedule))
+    factors = [lr_factor(cfg, step, steps_per_epoch=10) for step in range(40)]
+    assert factors[-1] < 0.6
+    if schedule == "onecycle":
+        assert factors[0] < 0.1 and max(factors) == pytest.approx(1.0, abs=0.05)
+    else:
+        assert factors[0] == 1.0
+    if schedule == "step":
+        assert factors[19] == 1.0 and factors[20] == 0.5

@@ -126,7 +126,7 @@ class PhotoCompositor:
     def __init__(self, photos: list[np.ndarray], config: CompositeConfig):
         if not photos and (config.negatives or config.backgrounds or config.textures):
             raise ValueError("no real photos to composite with; install them with scripts/install_real_photos.sh")
-        self.photos = [torch.from_numpy(np.ascontiguousarray(p)).permute(2, 0, 1) for p in photos]
+        self.photos = [torch.from_numpy(np.array(p)).permute(2, 0, 1) for p in photos]  # copies: writable
         self.config = config
 
     def _crop(self, size: tuple[int, int], generator: torch.Generator | None) -> torch.Tensor:

@@ -127,8 +127,12 @@ def write_figures(model: nn.Module, loader: DataLoader, out: Path, runtime: Runt
 
 def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Path | None = None,
                    figures: Path | None = None, batch_size: int = 8, workers: int = 2, device: str = "auto",
-                   resize: tuple[int, int] | None = None) -> str:
-    """`hdes eval`: metrics of a checkpoint on a dataset split; returns the printed table."""
+                   resize: tuple[int, int] | None = None, use_intrinsics: bool = True) -> str:
+    """`hdes eval`: metrics of a checkpoint on a dataset split; returns the printed table.
+
+    use_intrinsics False: a canonical-camera model is told nothing about the frames' camera and
+    assumes its canonical one (to measure what the intrinsics are worth).
+    """
     import json
 
     from ..data.dataset import RGBDPersonDataset
@@ -142,8 +146,9 @@ def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Pat
     runtime = Runtime(resolve_device(device))
     model = model.to(runtime.device)
     dataset = RGBDPersonDataset(data, None if split == "all" else split,
-                                transform=Transform(TransformConfig(False, resize or config.resize,
-                                                                    canonical_focal_ratio=config.canonical_focal_ratio)))
+                                transform=Transform(TransformConfig(
+                                    False, resize or config.resize,
+                                    canonical_focal_ratio=config.canonical_focal_ratio if use_intrinsics else None)))
     if len(dataset) == 0:
         raise ValueError(f"{data}: split {split!r} has no frames")
     loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=workers)

@@ -291,8 +291,9 @@ def train(config: TrainConfig, *, resume: bool = False, progress: bool = True, s
         out.mkdir(parents=True, exist_ok=True)
         config.save(out / "config.json")
     logger = RunLogger(out, runtime.is_main, resume_step=state.global_step if checkpoint is not None else None)
+    done = stop_after_steps is not None and state.global_step >= stop_after_steps
     try:
-        while state.epoch < config.recipe.epochs:
+        while state.epoch < config.recipe.epochs and not done:
             if not train_one_epoch(state, config, loaders, runtime, logger, progress=progress,
                                    stop_after_steps=stop_after_steps):
                 break

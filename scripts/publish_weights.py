@@ -1,0 +1,64 @@
+"""Publish a training run's weights into the repository, as every sitting must before it ends.
+
+    python scripts/publish_weights.py runs/v2-hdesnet [--metric person_distance_rel]
+
+- checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always (overwritten in
+  place): a fresh machine continues with `hdes train --init` from it.
+- src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt, only if it
+  beats the committed weights on RUN's validation split by --metric without a lower People IoU.
+  Both are scored here, on the same frames, with `hdes eval`'s code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import torch
+
+from hdes.deploy.predictor import default_model_path
+from hdes.engine.checkpoint import load_checkpoint, save_weights
+from hdes.engine.config import VAL_METRICS, TrainConfig
+from hdes.engine.evaluate import run_evaluation
+
+LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
+
+
+def score(weights: Path, data: str, split: str) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "results.json"
+        run_evaluation(weights, Path(data), split=split, json_out=out)
+        return json.loads(out.read_text())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run", type=Path)
+    parser.add_argument("--metric", default="person_distance_rel", choices=list(VAL_METRICS))
+    args = parser.parse_args()
+    save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
+    print(f"wrote {LATEST}")
+    best = load_checkpoint(args.run / "best.pt")
+    config = TrainConfig.from_dict(best["config"])
+    with tempfile.TemporaryDirectory() as tmp:
+        candidate = Path(tmp) / "candidate.safetensors"
+        save_weights(candidate, best)  # fp16, scored as it would ship
+        new, old = score(candidate, config.data, config.val_split), score(default_model_path(), config.data,
+                                                                         config.val_split)
+        higher = VAL_METRICS[args.metric]
+        better = (new[args.metric] > old[args.metric]) if higher else (new[args.metric] < old[args.metric])
+        better = better and new["people_iou"] >= old["people_iou"]
+        for name, results in (("committed", old), ("candidate", new)):
+            print(f"{name}: {args.metric} {results[args.metric]:.4f}, People IoU {results['people_iou']:.4f}, "
+                  f"RMSE {results['rmse']:.4f} m on {config.data} ({config.val_split})")
+        if better:
+            save_weights(default_model_path(), best)
+            print(f"wrote {default_model_path()} (step {best.get('global_step')})")
+        else:
+            print("the committed weights stay: the candidate does not beat them")
+
+
+if __name__ == "__main__":
+    main()
