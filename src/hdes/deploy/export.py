@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import tempfile
 import warnings
 from dataclasses import replace
@@ -11,7 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..data.format import atomic_path
+from ..data.format import DatasetError, atomic_path, read_rgb
 from .backends import BACKEND_SUFFIXES, _require, load_model, read_onnx_info
 from .metadata import ModelInfo, write_onnx_metadata, write_sidecar
 from .processing import preprocess
@@ -27,6 +28,8 @@ def export_onnx(model: nn.Module, info: ModelInfo, out: Path) -> Path:
     model = model.eval().cpu()
     height, width = info.input_hw or (256, 320)
     example = torch.rand(2, 3, height, width)  # batch 2: a batch of 1 would be specialised as a constant
+    with torch.no_grad():  # the model's own one-line errors (an input too small), not torch.export's pages
+        model(example)
     dims = {0: torch.export.Dim("batch", min=1, max=64)}
     if info.input_hw is None:
         dims.update({2: torch.export.Dim("height", min=32, max=2048), 3: torch.export.Dim("width", min=32, max=2048)})
@@ -45,18 +48,25 @@ class _FrameReader:
     """ONNX Runtime calibration data: preprocessed frames from an hdes dataset or a folder of images."""
 
     def __init__(self, calib: Path, input_hw: tuple[int, int], input_name: str, count: int):
-        from PIL import Image
-
+        """Unreadable (e.g. truncated) images are skipped with a warning; none readable is an error."""
         calib = Path(calib)
+        if not calib.is_dir():
+            raise FileNotFoundError(f"--calib {calib}: not a folder (an hdes dataset or a folder of images)")
         if (calib / "rgb").is_dir():
             paths = sorted((calib / "rgb").glob("*.png"))
         else:
             paths = sorted(p for p in calib.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
-        if not paths:
-            raise FileNotFoundError(f"{calib}: no calibration frames (an hdes dataset or a folder of images)")
         picks = [paths[i] for i in np.linspace(0, len(paths) - 1, min(count, len(paths))).round().astype(int)]
-        self.batches = iter([{input_name: preprocess(np.array(Image.open(p).convert("RGB"))[None], input_hw)}
-                             for p in picks])
+        batches = []
+        for path in dict.fromkeys(picks):
+            try:
+                batches.append({input_name: preprocess(read_rgb(path)[None], input_hw)})
+            except DatasetError:
+                print(f"hdes export: warning: {path}: unreadable image, not used for calibration", file=sys.stderr)
+        if not batches:
+            raise FileNotFoundError(f"--calib {calib}: no readable calibration frames (an hdes dataset or a "
+                                    f"folder of PNG/JPEG images)")
+        self.batches = iter(batches)
 
     def get_next(self):
         return next(self.batches, None)
@@ -137,7 +147,7 @@ def export(model: nn.Module, info: ModelInfo, fmt: str, out: Path, *, precision:
     out = Path(out)
     suffix = BACKEND_SUFFIXES[FORMATS[fmt]]
     if out.suffix.lower() != suffix:
-        raise ValueError(f"--out {out}: a {fmt} export is a {suffix} file (it is opened by its suffix); "
+        raise ValueError(f"--out {out}: {fmt} exports are {suffix} files (hdes opens a model by its suffix); "
                          f"name it {out.with_suffix(suffix).name}")
     with tempfile.TemporaryDirectory() as tmp:
         onnx_path = export_onnx(model, info, out if fmt == "onnx" and precision == "fp32" else Path(tmp) / "m.onnx")

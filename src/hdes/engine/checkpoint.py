@@ -95,13 +95,22 @@ def load_weights(model: nn.Module, checkpoint: dict, name: str, options: dict) -
     state = checkpoint["model"]
     try:
         model.load_state_dict(state)
-    except RuntimeError as error:
+    except RuntimeError:
         differing = {k: (saved_options.get(k), options.get(k)) for k in set(saved_options) | set(options)
                      if saved_options.get(k) != options.get(k)}
         detail = ", ".join(f"{k}={a!r} there vs {b!r} here" for k, (a, b) in sorted(differing.items()))
-        first = str(error).splitlines()[1].strip() if len(str(error).splitlines()) > 1 else str(error)
-        raise CheckpointError(f"{path}: weights do not fit {name}({', '.join(f'{k}={v!r}' for k, v in options.items())})"
-                              f": {detail or first}") from None
+        built = f"{name}({', '.join(f'{k}={v!r}' for k, v in options.items())})"
+        raise CheckpointError(f"{path}: weights do not fit {built}: {detail or _state_mismatch(model, state)}; "
+                              f"pass the options it was trained with") from None
+
+
+def _state_mismatch(model: nn.Module, state: dict) -> str:
+    """A short account of how a state dict differs from a model's: counts and one example each."""
+    expected = model.state_dict()
+    kinds = {"missing": [k for k in expected if k not in state],
+             "unexpected": [k for k in state if k not in expected],
+             "of another shape": [k for k in expected if k in state and expected[k].shape != state[k].shape]}
+    return ", ".join(f"{len(keys)} tensors {kind} (e.g. {keys[0]})" for kind, keys in kinds.items() if keys)
 
 
 def model_from_checkpoint(path: Path) -> tuple[nn.Module, dict]:
