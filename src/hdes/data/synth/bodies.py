@@ -10,6 +10,7 @@ import fcntl
 import math
 import os
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -147,6 +148,20 @@ def pose_rotations(activity: str, phase: float) -> dict[str, tuple[float, float,
     return rotations
 
 
+@contextmanager
+def _native_stderr_silenced():
+    """Send file descriptor 2 to /dev/null for the block (messages printed by C libraries, not Python's)."""
+    sys.stderr.flush()
+    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 class BodyModel:
     """Wraps anny: one instance per process (loading takes ~1 s once its cache exists)."""
 
@@ -162,6 +177,8 @@ class BodyModel:
             import warp  # anny's skinning kernels; quiet, so the CLI's output stays readable
 
             warp.config.log_level = warp.LOG_ERROR
+            with _native_stderr_silenced():  # warp's CUDA probe prints a warning from C on machines without a GPU
+                warp.init()
             import anny  # imported here: heavy, and it reads ANNY_CACHE_DIR at import
             import roma
             import torch
