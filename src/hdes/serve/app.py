@@ -106,8 +106,8 @@ class Analyser:
         return Perception(self.predictor, replace(self.config.perception, track=track))
 
     def __call__(self, perception: Perception, frame: Frame, *, depth: bool = False, mask: bool = False,
-                 annotated: bool = False, fps: float = 0.0) -> dict:
-        """One frame -> its JSON line, plus the pictures asked for as data URLs."""
+                 annotated: bool = False, fps: float | None = None) -> dict:
+        """One frame -> its JSON line, plus the pictures asked for as data URLs (fps: drawn when given)."""
         with self.lock:
             start = time.perf_counter()
             result = perception(frame.rgb, frame.timestamp_s)
@@ -197,7 +197,7 @@ def create_app(predictor, config: ServeConfig = ServeConfig()):
                 except UploadError as error:
                     await socket.send_json({"detail": str(error)})
                     continue
-                fps = index / timestamp_s if index and timestamp_s else 0.0
+                fps = index / timestamp_s if index and timestamp_s else None
                 await socket.send_json(await run_in_threadpool(analyse, perception, frame, annotated=True, fps=fps))
                 index += 1
         except WebSocketDisconnect:
