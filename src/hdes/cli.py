@@ -91,15 +91,18 @@ def _floats(text: str, count: int, flag: str) -> list[float]:
     return values
 
 
-def _intrinsics(text: str):
-    """--intrinsics fx,fy,cx,cy -> a validated `Intrinsics` (positive focal lengths, finite numbers)."""
+def _intrinsics(text: str, hfov_deg: float | None = None):
+    """--intrinsics fx,fy,cx,cy -> a validated `Intrinsics`; --hfov as well is an error."""
     from .data.format import Intrinsics
 
+    if hfov_deg is not None:
+        raise ValueError("give --intrinsics or --hfov, not both")
     values = _floats(text, 4, "--intrinsics")
     try:
         return Intrinsics(*values)
-    except ValueError as error:
-        raise ValueError(f"--intrinsics {text}: {error}") from None
+    except ValueError:
+        raise ValueError(f"--intrinsics {text}: fx and fy must be positive (pixels) and all four numbers "
+                         f"finite") from None
 
 
 def _model_options(args: argparse.Namespace) -> dict:
@@ -194,18 +197,60 @@ def _open_predictor(model: str | None, backend: str | None, device: str, threads
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .perception.perceive import PerceptionConfig
     from .perception.pipeline import RunConfig, run
 
     intrinsics = _intrinsics(args.intrinsics, args.hfov).as_tuple() if args.intrinsics else None
+    sinks = _output_sinks(args)  # before the model loads: a bad --bag or --rerun fails at once
     predictor = _open_predictor(args.model, args.backend, args.device, args.threads)
-    config = RunConfig(out=args.out, warn_distance_m=args.warn_distance, intrinsics=intrinsics, hfov_deg=args.hfov,
-                       camera=args.camera, show=args.show, json_stdout=args.json, max_frames=args.max_frames)
-    summary = run(args.source, predictor, config)
+    perception = PerceptionConfig(intrinsics=intrinsics, hfov_deg=args.hfov, camera=args.camera,
+                                  camera_height_m=args.camera_height, camera_pitch_deg=args.camera_pitch,
+                                  warn_distance_m=args.warn_distance, warn_ttc_s=args.warn_ttc,
+                                  track=not args.no_track)
+    config = RunConfig(out=args.out, perception=perception, show=args.show, json_stdout=args.json,
+                       max_frames=args.max_frames, draw=not args.no_draw)
+    summary = run(args.source, predictor, config, sinks=sinks)
+    log = sys.stderr if args.json else sys.stdout
     report = (f"{summary.frames} frames, {summary.fps:.1f} FPS end to end, model + people "
               f"{summary.model_fps:.1f} FPS (median), {summary.skipped} unreadable, {summary.dropped} dropped")
-    print(report, file=sys.stderr if args.json else sys.stdout)
+    print(report, file=log)
     for path in summary.outputs:
-        print(f"  {path}", file=sys.stderr if args.json else sys.stdout)
+        print(f"  {path}", file=log)
+    if args.profile:
+        print(summary.profile_table(), file=log)
+    if summary.frames == 0:
+        print(f"hdes run: error: {args.source}: no frame could be processed ({summary.skipped} unreadable)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _output_sinks(args: argparse.Namespace) -> list:
+    """--bag and --rerun: outputs of `hdes run` beside people.jsonl (hdes.outputs)."""
+    sinks = []
+    if args.bag:
+        from .outputs.rosbag import BagWriter
+
+        sinks.append(BagWriter(args.bag))
+    if args.rerun:
+        from .outputs.rerun_recording import RerunRecording
+
+        sinks.append(RerunRecording(args.rerun))
+    return sinks
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from .perception.perceive import PerceptionConfig
+    from .serve.app import ServeConfig, create_app
+    from .serve.server import run_server
+
+    intrinsics = _intrinsics(args.intrinsics, args.hfov).as_tuple() if args.intrinsics else None
+    perception = PerceptionConfig(intrinsics=intrinsics, hfov_deg=args.hfov, camera=args.camera,
+                                  warn_distance_m=args.warn_distance)
+    app = create_app(_open_predictor(args.model, args.backend, args.device, args.threads),
+                     ServeConfig(perception=perception, max_upload_mb=args.max_upload_mb))
+    print(f"hdes serve: open http://{args.host}:{args.port}/ in a browser (Ctrl-C stops)", flush=True)
+    run_server(app, args.host, args.port)
     return 0
 
 
@@ -215,9 +260,17 @@ def _demo(args: argparse.Namespace) -> int:
     summary, score = demo(args.out, frames=args.frames, model=args.model, backend=args.backend)
     print(f"demo: {summary.frames} frames, {summary.fps:.1f} FPS end to end (model + people "
           f"{summary.model_fps:.1f} FPS) on this machine")
-    if score.median_abs_m is not None:
-        print(f"distance to each person vs ground truth: median error {score.median_abs_m:.3f} m "
-              f"({100 * score.median_rel:.1f} %), {score.matched} person-frames matched, {score.missed} missed")
+    result = score.summary()
+    if score.matched:
+        errors = result["median_abs_rel"]
+        sources = ", ".join(f"{name.replace('_', ' ')} {100 * errors[name]:.1f} %"
+                            for name in ("network", "ground_plane", "height_prior", "fused") if errors[name] is not None)
+        print(f"distance to each person vs ground truth: median error {100 * score.median_rel:.1f} % "
+              f"(fused and smoothed; {sources}); {score.matched} of {score.person_frames} person-frames "
+              f"matched, {score.false} false, {score.id_switches} ID switches")
+        if result["approach_velocity_median_abs_mps"] is not None:
+            print(f"approaching: speed error {result['approach_velocity_median_abs_mps']:.2f} m/s (median), "
+                  f"time to contact error {100 * result['ttc_median_abs_rel']:.0f} %")
     else:
         print(f"no person matched the ground truth ({score.missed} missed)")
     print("outputs:")
@@ -262,8 +315,10 @@ def _add_run_commands(commands) -> None:
     r = commands.add_parser(
         "run", help="depth, person masks and each person's distance on images, videos or a camera",
         description="Run the model on SOURCE (an image, a folder of images, a video file or a camera index) and "
-                    "report every person: distance (median depth), nearest point, 3D centroid, bearing and box. "
-                    "Writes an annotated video (or PNGs for images) and people.jsonl to --out.")
+                    "report every person: track id, distance (median depth, fused with the floor and body "
+                    "height when --camera-height is given, smoothed over the track), radial velocity, time to "
+                    "contact, nearest point, 3D centroid, bearing and box. Writes an annotated video (or PNGs "
+                    "for images) and people.jsonl to --out; without --out or --json, one line per frame.")
     r.add_argument("source", help="image, folder, video file or camera index (0, 1, ...)")
     r.add_argument("--model", help="checkpoint, .safetensors, .onnx, .xml or .engine (default: the shipped "
                                    "HDES-Net weights)")
@@ -279,9 +334,50 @@ def _add_run_commands(commands) -> None:
     r.add_argument("--camera", default="cad60", choices=["cad60", "cad120", "epfl"],
                    help="camera preset used when neither --intrinsics nor --hfov is given: its focal length "
                         "scaled to the frame width (default: %(default)s, Kinect v1, 63 degrees)")
+    r.add_argument("--camera-height", type=float, metavar="M",
+                   help="camera height above the floor: adds distances from the feet on the floor and from "
+                        "body height, fused with the network's (the pitch is fitted from the depth)")
+    r.add_argument("--camera-pitch", type=float, metavar="DEG", help="camera tilt, down positive (with "
+                                                                     "--camera-height; default: fitted)")
     r.add_argument("--warn-distance", type=float, metavar="M", help="flag people nearer than M metres")
+    r.add_argument("--warn-ttc", type=float, metavar="S",
+                   help="also flag people approaching so fast that they arrive within S seconds")
+    r.add_argument("--no-track", action="store_true", help="measure each frame alone: no track ids, no smoothing")
+    r.add_argument("--no-draw", action="store_true", help="with --out: write people.jsonl only, no pictures")
+    r.add_argument("--profile", action="store_true", help="print the median time of each stage at the end")
     r.add_argument("--max-frames", type=int, help="stop after this many frames")
+    r.add_argument("--bag", type=Path, metavar="PATH",
+                   help="also write a ROS 2 bag: PATH.mcap (one MCAP file) or a folder (sqlite3) with "
+                        "image, depth, person mask, camera info and hdes_msgs/PersonArray (docs/ROS.md)")
+    r.add_argument("--rerun", type=Path, metavar="FILE.rrd",
+                   help="also record image, depth, people in 3D and distances for `rerun FILE.rrd` "
+                        "(pip install 'hdes[rerun]')")
     r.set_defaults(handler=_run)
+
+    from .cameras import CAMERAS
+
+    s = commands.add_parser(
+        "serve", help="a web page and a JSON API: upload an image or a video, or use the webcam",
+        description="Serve the model on a web page (annotated frame, colourised depth, each person's distance, "
+                    "FPS and latency) and a JSON API: POST /predict, GET /health, WebSocket /ws. "
+                    "API docs at /docs. Needs pip install 'hdes[serve]'.")
+    s.add_argument("--model", help="checkpoint, .safetensors, .onnx, .xml or .engine (default: the shipped "
+                                   "HDES-Net weights)")
+    s.add_argument("--backend", choices=["torch", "onnxruntime", "openvino", "tensorrt"],
+                   help="default: from the model file's extension")
+    s.add_argument("--device", default="cpu", help="default: %(default)s")
+    s.add_argument("--threads", type=int, help="inference threads")
+    s.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s, this "
+                                                       "machine only; 0.0.0.0 for the network)")
+    s.add_argument("--port", type=int, default=8000, help="default: %(default)s")
+    s.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels of the frames")
+    s.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics)")
+    s.add_argument("--camera", default="cad60", choices=sorted(CAMERAS),
+                   help="camera preset when neither --intrinsics nor --hfov is given (default: %(default)s)")
+    s.add_argument("--warn-distance", type=float, metavar="M", help="flag people nearer than M metres")
+    s.add_argument("--max-upload-mb", type=float, default=20.0, help="larger uploads are refused "
+                                                                     "(default: %(default)s)")
+    s.set_defaults(handler=_serve)
 
     d = commands.add_parser("demo", help="the offline demo: a synthetic clip through `hdes run`",
                             description="Render a short synthetic clip of people walking toward and past the "
