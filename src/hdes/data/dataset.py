@@ -10,13 +10,23 @@ import torch
 from torch.utils.data import Dataset
 
 from .check import check_depth_sample
-from .format import (IGNORE_LABEL, PERSON_CLASS, frame_paths, read_depth_m, read_index, read_mask, read_meta, read_rgb,
-                     read_split)
+from .format import (IGNORE_LABEL, PERSON_CLASS, DatasetError, frame_paths, read_depth_m, read_index, read_mask,
+                     read_meta, read_rgb, read_split)
+from .transforms import Transform
 
 
 def instance_to_labels(instance: np.ndarray) -> np.ndarray:
     """Instance mask (0 background, k person k, 255 ignore) -> class labels (0, 1, 255)."""
     return np.where(instance == IGNORE_LABEL, IGNORE_LABEL, (instance > 0).astype(np.uint8) * PERSON_CLASS)
+
+
+def _check_batchable(root: Path, records: list, transform) -> None:
+    """Frames of several sizes cannot be stacked into a batch unless a Transform resizes or crops them."""
+    sizes = sorted({f"{r.width}x{r.height}" for r in records})
+    fixed = isinstance(transform, Transform) and (transform.config.resize or transform.config.crop)
+    if len(sizes) > 1 and (transform is None or isinstance(transform, Transform)) and not fixed:
+        raise DatasetError(f"{root}: frames of {len(sizes)} sizes ({', '.join(sizes[:3])}) cannot be batched at "
+                           f"native size; pass --resize HxW (e.g. --resize 240x320)")
 
 
 class RGBDPersonDataset(Dataset):
@@ -39,6 +49,7 @@ class RGBDPersonDataset(Dataset):
             wanted = set(read_split(self.root, split))
             records = [r for r in records if r.frame in wanted]
         check_depth_sample(self.root, self.meta, records)
+        _check_batchable(self.root, records, transform)
         self.records = records
         self.transform = transform
 
