@@ -7,13 +7,20 @@ import numpy as np
 import pytest
 
 from hdes.cli import main
+from hdes.data.format import frame_paths, read_index, read_rgb
+from hdes.data.synth.generator import FrameRenderer, SynthConfig, generate
+from hdes.deploy.predictor import Predictor
 from hdes.perception.demo import demo
-from hdes.perception.people import find_people, intrinsics_for
+from hdes.perception.people import Person, find_people, intrinsics_for
 
-PERSON_KEYS = {"id": int, "distance_m": float, "nearest_m": float, "centroid_m": list, "bearing_deg": float,
-               "bbox": list, "pixels": int, "too_close": bool}
-FRAME_KEYS = {"frame": int, "source": str, "timestamp_s": float, "latency_ms": float, "width": int, "height": int,
-              "people": list}
+OPTIONAL_FLOAT = (float, int, type(None))
+PERSON_KEYS = {"id": int, "track_id": (int, type(None)), "distance_m": (float, int),
+               "distance_raw_m": (float, int), "distance_sources_m": dict, "distance_sources": list,
+               "nearest_m": (float, int), "centroid_m": list, "bearing_deg": (float, int),
+               "radial_velocity_mps": OPTIONAL_FLOAT, "time_to_contact_s": OPTIONAL_FLOAT,
+               "track_age_frames": int, "bbox": list, "pixels": int, "too_close": bool}
+FRAME_KEYS = {"frame": int, "source": str, "timestamp_s": (float, int), "latency_ms": (float, int), "width": int,
+              "height": int, "ground_plane": (dict, type(None)), "people": list}
 
 
 def check_schema(line: str) -> dict:
@@ -24,9 +31,19 @@ def check_schema(line: str) -> dict:
     for person in record["people"]:
         assert set(person) == set(PERSON_KEYS)
         for key, kind in PERSON_KEYS.items():
-            assert isinstance(person[key], kind) or (kind is float and isinstance(person[key], int)), key
+            assert isinstance(person[key], kind), key
         assert len(person["centroid_m"]) == 3 and len(person["bbox"]) == 4
+        assert "network" in person["distance_sources"]
+        assert set(person["distance_sources"]) <= set(person["distance_sources_m"])
     return record
+
+
+@pytest.fixture(scope="module")
+def synthetic_frames():
+    """Two frames of the approach scenario with exact depth: rgb, depth, instances, record each."""
+    renderer = FrameRenderer(SynthConfig(preset="cad60", frames=10, seed=5, sequence_length=10,
+                                         scenario="approach", clean_depth=True))
+    return [renderer.frame(i) for i in (0, 6)]
 
 
 def test_people_split_where_depth_jumps_and_nearest_first():
@@ -45,6 +62,98 @@ def test_people_split_where_depth_jumps_and_nearest_first():
     assert intrinsics_for(640, 480, camera="cad120").fx == pytest.approx(525.0)
     assert intrinsics_for(256, 212, camera="epfl").fx == pytest.approx(182.5)
     assert people[0].bearing_deg < 0  # left of the optical axis
+    # measured at half the resolution, reported in the frame's pixels
+    half, _ = find_people(depth[::2, ::2], mask[::2, ::2], intrinsics_for(80, 60), frame_hw=(60, 80))
+    assert [p.bbox for p in half] == [p.bbox for p in people]
+    assert [p.pixels for p in half] == [p.pixels for p in people]
+
+
+def test_a_person_broken_at_the_waist_stays_one_person():
+    depth = np.full((60, 80), 6.0, np.float32)
+    mask = np.zeros((60, 80), bool)
+    mask[10:28, 30:40] = True  # torso
+    mask[31:50, 31:39] = True  # legs, 3 rows below
+    depth[mask] = 3.0
+    people, _ = find_people(depth, mask, intrinsics_for(80, 60))
+    assert len(people) == 1 and people[0].bbox == (30, 10, 40, 50)
+
+
+def test_speed_path_matches_the_full_resolution_path(synthetic_frames):
+    predictor = Predictor()
+    for rgb, _, _, record in synthetic_frames:
+        k = record.intrinsics
+        prediction = predictor.predict(rgb)
+        assert prediction.depth_m.shape != rgb.shape[:2] and prediction.frame_hw == rgb.shape[:2]
+        fast, _ = find_people(prediction.depth_m, prediction.person_mask, k, frame_hw=prediction.frame_hw)
+        full = predictor.predict(rgb, full_resolution=True)
+        assert full.depth_m.shape == rgb.shape[:2]
+        slow, _ = find_people(full.depth_m, full.person_mask, k)
+        big = lambda people: [p for p in people if p.pixels >= 400]  # noqa: E731
+        assert len(big(fast)) == len(big(slow)) >= 1
+        for a, b in zip(big(fast), big(slow)):
+            # the full-resolution path mixes background depth into the silhouette's edge (bilinear
+            # upsampling): measured 2.7-3.4 % farther on these frames; the speed path does not mix
+            assert a.distance_m == pytest.approx(b.distance_m, rel=0.05)
+
+
+def test_ground_plane_distance_is_exact_on_clean_depth(synthetic_frames):
+    from hdes.perception.geometry import GroundPlane, fit_ground_plane
+
+    for rgb, depth, instances, record in synthetic_frames:
+        k, height = record.intrinsics, record.extra["camera_height_m"]
+        plane = fit_ground_plane(depth, k, exclude=instances > 0)
+        assert plane.height_m == pytest.approx(height, abs=0.01)
+        known = fit_ground_plane(depth, k, exclude=instances > 0, height_m=height)
+        floor = (instances == 0) & (depth > 0)
+        floor[: int(0.8 * depth.shape[0])] = False  # the lowest rows: floor in every approach frame
+        v, u = np.nonzero(floor)
+        for plane_ in (plane, known):
+            predicted = np.array([plane_.depth_at(x, y, k) for x, y in zip(u[::97], v[::97])])
+            assert np.abs(predicted / depth[v[::97], u[::97]] - 1).max() < 0.005
+    level = GroundPlane.from_mounting(1.0, 0.0)
+    assert level.depth_at(k.cx, k.cy + k.fy / 4, k) == pytest.approx(4.0)  # 1 m down at 1/4 slope
+    with pytest.raises(ValueError, match="camera-height"):
+        GroundPlane.from_mounting(-1.0, 10.0)
+
+
+def _person(x_m: float, z_m: float, box) -> Person:
+    return Person(id=1, distance_m=z_m, nearest_m=z_m, centroid_m=(x_m, 0.0, z_m), bearing_deg=0.0, bbox=box,
+                  pixels=100, too_close=False, distance_raw_m=z_m)
+
+
+def test_tracker_keeps_ids_through_a_crossing_and_a_three_frame_miss():
+    from hdes.perception.tracking import PersonTracker
+
+    tracker = PersonTracker()
+    ids = {"walker": set(), "crosser": set()}
+    for step in range(20):
+        t = 0.1 * step
+        walker_z = 6.0 - 1.5 * t  # walks towards the camera at 1.5 m/s
+        crosser_x = -1.5 + 1.5 * t  # crosses in front of the walker (same boxes around step 10), 3 m away
+        people = [_person(0.0, walker_z, (150, 60, 170, 180)),
+                  _person(crosser_x, 3.0, (int(160 + 50 * crosser_x) - 15, 50, int(160 + 50 * crosser_x) + 15, 200))]
+        if 5 <= step < 8:
+            people = people[1:]  # the walker is hidden for 3 frames
+        tracked = tracker.update(people, t, [0.05 * p.distance_m for p in people])
+        for person in tracked:
+            ids["walker" if person.centroid_m[2] != 3.0 else "crosser"].add(person.track_id)
+        if step == 19:
+            walker = next(p for p in tracked if p.centroid_m[2] != 3.0)
+            assert walker.radial_velocity_mps == pytest.approx(-1.5, abs=0.2)
+            assert walker.time_to_contact_s == pytest.approx(walker.distance_m / 1.5, rel=0.2)
+            assert walker.track_age_frames == 17
+    assert len(ids["walker"]) == 1 and len(ids["crosser"]) == 1 and ids["walker"] != ids["crosser"]
+
+
+def test_fusion_weights_by_inverse_variance_and_drops_a_source_far_off():
+    from hdes.perception.geometry import fuse_distances
+
+    sigma = {"network": 0.1, "ground_plane": 0.05}
+    distance, _, used = fuse_distances({"network": 4.0, "ground_plane": 3.6}, sigma)
+    expected = (4.0 / 0.4**2 + 3.6 / 0.18**2) / (1 / 0.4**2 + 1 / 0.18**2)
+    assert distance == pytest.approx(expected) and used == ("network", "ground_plane")
+    distance, _, used = fuse_distances({"network": 4.0, "ground_plane": 8.0, "height_prior": None}, sigma)
+    assert distance == 4.0 and used == ("network",)
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +166,16 @@ def demo_run(tmp_path_factory):
 def test_demo_distances_match_ground_truth(demo_run):
     out, summary, score = demo_run
     assert summary.frames == 20
-    # measured on the shipped weights (docs/MODEL_CARD.md): 29 of 38 person-frames matched, median
-    # relative distance error 7.9 %; the bounds leave margin for another CPU's rounding
-    assert score.matched >= 20
+    # loose bounds: they hold for the shipped weights (docs/BENCHMARKS.md) and leave room for better ones
+    assert score.matched >= 0.5 * score.person_frames
     assert score.median_rel < 0.15
+    result = score.summary()
+    assert result["median_abs_rel"]["network"] < 0.2
+    records = [json.loads(line) for line in (out / "people.jsonl").read_text().splitlines()]
+    walker_tracks = {p["track_id"] for r in records for p in r["people"] if p["track_age_frames"] >= 10}
+    assert walker_tracks  # someone was tracked over half the clip
+    approaching = [p for r in records for p in r["people"] if p["too_close"] and p["time_to_contact_s"]]
+    assert approaching and all(p["radial_velocity_mps"] < 0 for p in approaching)
 
 
 def test_demo_outputs_are_readable(demo_run):
@@ -77,20 +192,55 @@ def test_demo_outputs_are_readable(demo_run):
     assert (out / "sheet.png").exists()
 
 
+def test_run_finds_the_person_in_a_synthetic_frame_at_the_right_distance(tmp_path, synthetic_frames, capsys):
+    rgb, _, _, record = synthetic_frames[1]
+    image = tmp_path / "frame.png"
+    cv2.imwrite(str(image), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    k = record.intrinsics
+    assert main(["run", str(image), "--json", "--profile", "--intrinsics", f"{k.fx},{k.fy},{k.cx},{k.cy}",
+                 "--camera-height", str(record.extra["camera_height_m"])]) == 0
+    captured = capsys.readouterr()
+    frame = check_schema(captured.out.strip().splitlines()[0])
+    assert frame["ground_plane"] is not None
+    for truth in record.people:
+        if truth.pixels < 1000:
+            continue
+        near = [p for p in frame["people"] if _iou(p["bbox"], truth.bbox) > 0.3]
+        assert near and near[0]["distance_m"] == pytest.approx(truth.distance_m, rel=0.25)
+    for stage in ("decode", "preprocess", "network", "postprocess", "tracking", "write"):
+        assert stage in captured.err  # --profile: one line per stage that ran
+
+
+def _iou(a, b) -> float:
+    ix = max(0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0, min(a[3], b[3]) - max(a[1], b[1]))
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix * iy
+    return ix * iy / union
+
+
 def test_corrupt_frame_in_a_folder_is_reported_and_skipped(tmp_path, capsys):
     folder = tmp_path / "frames"
     folder.mkdir()
     rng = np.random.default_rng(0)
-    for name in ("a.png", "c.png"):
+    for name in ("a.png", "c.png", "c.jpg"):  # c.png and c.jpg: both kept, under their full names
         cv2.imwrite(str(folder / name), (rng.random((120, 160, 3)) * 255).astype(np.uint8))
     (folder / "b.png").write_bytes(b"not a png")
+    jpeg = cv2.imencode(".jpg", (rng.random((120, 160, 3)) * 255).astype(np.uint8))[1].tobytes()
+    (folder / "d.jpg").write_bytes(jpeg[: len(jpeg) // 2])  # truncated
     assert main(["run", str(folder), "--out", str(tmp_path / "out"), "--warn-distance", "1.5"]) == 0
     captured = capsys.readouterr()
     assert "b.png: unreadable image, skipped" in captured.err
-    assert "2 frames" in captured.out and "1 unreadable" in captured.out
+    assert "d.jpg: truncated image (the JPEG stops before its end marker), skipped" in captured.err
+    assert "3 frames" in captured.out and "2 unreadable" in captured.out
     lines = (tmp_path / "out" / "people.jsonl").read_text().splitlines()
-    assert [check_schema(line)["source"] for line in lines] == ["a", "c"]
-    assert sorted(p.name for p in (tmp_path / "out" / "annotated").iterdir()) == ["a.png", "c.png"]
+    assert [check_schema(line)["source"] for line in lines] == ["a.png", "c.jpg", "c.png"]
+    assert sorted(p.name for p in (tmp_path / "out" / "annotated").iterdir()) == ["a_png.png", "c_jpg.png",
+                                                                                  "c_png.png"]
+    # a second run into the same folder would overwrite: refused, nothing touched
+    before = (tmp_path / "out" / "people.jsonl").read_bytes()
+    assert main(["run", str(folder), "--out", str(tmp_path / "out")]) == 2
+    assert "holds an earlier run's outputs" in capsys.readouterr().err
+    assert (tmp_path / "out" / "people.jsonl").read_bytes() == before
 
 
 def test_json_to_stdout_and_single_image(tmp_path, capsys):
@@ -101,9 +251,30 @@ def test_json_to_stdout_and_single_image(tmp_path, capsys):
     assert len(out) == 1 and check_schema(out[0])["width"] == 128
 
 
-@pytest.mark.parametrize("source, message", [("7", "camera 7: could not be opened"),
-                                             ("nowhere.mp4", "no such file, folder or camera index")])
-def test_missing_sources_are_clear_errors(source, message, capsys):
-    assert main(["run", source]) == 2
+def test_without_outputs_each_frame_gets_a_line_on_the_terminal(tmp_path, synthetic_frames, capsys):
+    image = tmp_path / "frame.png"
+    cv2.imwrite(str(image), cv2.cvtColor(synthetic_frames[1][0], cv2.COLOR_RGB2BGR))
+    assert main(["run", str(image)]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert line.startswith("frame.png: ") and " people: #1 " in line and " m" in line
+
+
+def _bad_inputs(tmp_path):
+    (tmp_path / "file.txt").write_text("x")
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "a.png").write_bytes(b"not a png")
+    return tmp_path
+
+
+@pytest.mark.parametrize("args, code, message", [
+    (["run", "7"], 2, "camera 7: could not be opened"),
+    (["run", "nowhere.mp4"], 2, "no such file, folder or camera index"),
+    (["run", "{tmp}/broken"], 1, "broken: no frame could be processed (1 unreadable)"),
+    (["run", "{tmp}/broken", "--out", "{tmp}/file.txt"], 2, "--out {tmp}/file.txt: is a file; --out names a folder"),
+    (["run", "{tmp}/broken", "--camera-pitch", "10"], 2, "--camera-pitch needs --camera-height"),
+])
+def test_bad_run_inputs_get_one_clear_line(args, code, message, tmp_path, capsys):
+    folder = _bad_inputs(tmp_path)
+    assert main([a.replace("{tmp}", str(folder)) for a in args]) == code
     errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
-    assert len(errors) == 1 and message in errors[0]
+    assert len(errors) == 1 and message.replace("{tmp}", str(folder)) in errors[0]

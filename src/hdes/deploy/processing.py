@@ -6,8 +6,6 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-import torch
-import torch.nn.functional as F
 
 from ..data.format import PERSON_CLASS
 
@@ -67,18 +65,24 @@ def as_batch(frames: np.ndarray | list[np.ndarray]) -> np.ndarray:
 
 
 def preprocess(batch: np.ndarray, input_hw: tuple[int, int] | None) -> np.ndarray:
-    """(B, H, W, 3) uint8 -> (B, 3, h, w) float32 in [0, 1], resized (bilinear) to input_hw if given."""
-    x = torch.from_numpy(batch).permute(0, 3, 1, 2).float().div_(255.0)
-    if input_hw is not None and tuple(x.shape[-2:]) != tuple(input_hw):
-        x = F.interpolate(x, size=tuple(input_hw), mode="bilinear", align_corners=False, antialias=True)
-    return np.ascontiguousarray(x.numpy())
+    """(B, H, W, 3) uint8 -> (B, 3, h, w) float32 in [0, 1], resized to input_hw if given: area
+    averaging when shrinking (anti-aliased), bilinear when enlarging.
+
+    OpenCV and NumPy, not torch: torch's thread pool would compete with the backend's threads on
+    every frame (on a loaded 2-core machine torch took longer than the network here)."""
+    if input_hw is not None and tuple(batch.shape[1:3]) != tuple(input_hw):
+        h, w = int(input_hw[0]), int(input_hw[1])
+        shrink = h <= batch.shape[1] and w <= batch.shape[2]
+        batch = np.stack([cv2.resize(frame, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+                          for frame in batch])
+    return np.ascontiguousarray(batch.transpose(0, 3, 1, 2), dtype=np.float32) * np.float32(1 / 255)
 
 
 def postprocess(depth: np.ndarray, seg: np.ndarray, frame_hw: tuple[int, int], max_depth_m: float
                 ) -> list[Prediction]:
     """Model outputs depth (B, 1, h, w) m and seg logits (B, C, h, w) -> per-frame Predictions at (h, w)."""
-    d = torch.from_numpy(np.asarray(depth, np.float32))
-    prob = torch.softmax(torch.from_numpy(np.asarray(seg, np.float32)), dim=1)[:, PERSON_CLASS].numpy()
-    d = d[:, 0].clamp_(0.0, max_depth_m).numpy()
+    seg = np.asarray(seg, np.float32)
+    prob = 1.0 / np.exp(seg - seg[:, PERSON_CLASS:PERSON_CLASS + 1]).sum(axis=1)  # softmax of the person class
+    d = np.clip(np.asarray(depth, np.float32)[:, 0], 0.0, max_depth_m)
     frame_hw = (int(frame_hw[0]), int(frame_hw[1]))
     return [Prediction(d[i], prob[i], prob[i] > 0.5, frame_hw) for i in range(len(d))]

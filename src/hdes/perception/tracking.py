@@ -18,7 +18,8 @@ class TrackerConfig:
     gate_m: float = 1.0  # a detection farther than this from a track's prediction (plus max_speed_mps
     max_speed_mps: float = 2.5  # times the time since it was last seen) cannot continue it ...
     min_iou: float = 0.3  # ... unless their boxes overlap at least this much
-    accel_mps2: float = 1.5  # process noise: typical acceleration of a walking person
+    accel_mps2: float = 0.5  # process noise: typical acceleration of a walking person
+    velocity_after_frames: int = 5  # a track reports velocity and time to contact from this age on
     lateral_sigma_m: float = 0.05  # measurement noise across the line of sight, beside the fused depth's
     approach_mps: float = 0.1  # below this approach speed there is no time to contact
 
@@ -140,7 +141,8 @@ class PersonTracker:
         """The person with its track's smoothed distance (the filtered depth), velocity and age."""
         z, vz = float(track.state[2]), float(track.state[5])
         tracked = track.age > 1
-        velocity = vz if tracked else None
-        ttc = z / -vz if tracked and vz < -self.config.approach_mps else None
+        settled = track.age >= self.config.velocity_after_frames
+        velocity = vz if settled else None
+        ttc = z / -vz if settled and vz < -self.config.approach_mps else None
         return replace(person, track_id=track.id, distance_m=z if tracked else person.distance_m,
                        radial_velocity_mps=velocity, time_to_contact_s=ttc, track_age_frames=track.age)
