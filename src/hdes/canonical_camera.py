@@ -12,12 +12,12 @@ Focal lengths are taken per image width, so resizing a frame does not change the
 
 from __future__ import annotations
 
-from .cameras import CAMERAS, DEFAULT_CAMERA
 
+def camera_focal_ratio(name: str | None = None) -> float:
+    """fx / width of a camera of the table (default: the shipped model's canonical camera)."""
+    from .cameras import DEFAULT_CAMERA, get_camera  # here: hdes.cameras imports hdes.data, which imports us
 
-def camera_focal_ratio(name: str = DEFAULT_CAMERA) -> float:
-    """fx / width of a camera of the table (the shipped model's canonical camera by default)."""
-    camera = CAMERAS[name]
+    camera = get_camera(name or DEFAULT_CAMERA)
     return camera.focal_px / camera.width
 
 
