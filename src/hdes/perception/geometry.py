@@ -18,10 +18,11 @@ from ..data.format import Intrinsics
 PERSON_HEIGHT_M = 1.70
 
 #: Relative error (1.4826 * median absolute deviation of (estimate - truth) / truth) of each distance
-#: source, measured by benchmarks/measure_distance_errors.py (shipped weights, 20 fresh CAD-60-like
-#: clips, camera height known; docs/BENCHMARKS.md "Tracking and fused distances"). The network's
-#: figure belongs to the shipped weights: rerun the script after training new ones.
-SOURCE_REL_SIGMA = {"network": 0.09, "ground_plane": 0.04, "height_prior": 0.06}
+#: source, measured by benchmarks/tracking_fusion.py (its "rel_sigma"): shipped weights, the demo
+#: clip (113 person-frames; 83 network, 60 ground-plane, 60 height-prior estimates), camera height
+#: known; docs/tracking_fusion.json, docs/BENCHMARKS.md "Tracking and fused distances". The figures
+#: belong to the shipped weights' masks and depth: rerun the script after training new ones.
+SOURCE_REL_SIGMA = {"network": 0.109, "ground_plane": 0.138, "height_prior": 0.215}
 
 
 @dataclass(frozen=True)
