@@ -1,10 +1,14 @@
-"""End-to-end FPS of `hdes run` (capture -> model -> people -> annotated video + JSON lines)
-beside the model-only rate, at 240x320 and 480x640, for each backend.
+"""End-to-end FPS of `hdes run` beside the network-only FPS measured in the same run, with the
+median time of each pipeline stage.
 
-    python benchmarks/run_speed.py [--frames 100] [--backends torch,onnxruntime,openvino-bf16]
+    python benchmarks/run_speed.py [--frames 100] [--backends openvino] [--threads 2] [--json docs/run_speed.json]
 
-Clips are synthetic (cad60 at 320x240, cad120 at 640x480) written as MP4; the shipped weights
-are exported per backend. The model runs at its own input size (the Predictor resizes).
+Cases: 240x320 frames with JSON lines only, 480x640 frames with JSON lines only, and 240x320
+frames with the annotated video and JSON lines. The clip is synthetic (cad60, approach scenario)
+written as MP4; the 480x640 clip is the same frames upscaled. The shipped weights are exported per
+backend and run at their own input size (the Predictor resizes). "Network only" is the median
+time of the backend's forward pass on a preprocessed frame, measured before and after each case
+(their mean), so that both rates see the same machine load.
 """
 
 from __future__ import annotations
@@ -12,34 +16,62 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
+import time
 from pathlib import Path
+
+import cv2
+import numpy as np
 
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.benchmark import BACKEND_SPECS, cpu_name
 from hdes.deploy.export import export_checkpoint
 from hdes.deploy.predictor import Predictor, default_model_path
+from hdes.deploy.processing import preprocess
 from hdes.engine.checkpoint import load_checkpoint
 from hdes.perception.demo import write_clip_video
 from hdes.perception.pipeline import RunConfig, run
+
+CASES = (("240x320", "JSON lines", False), ("480x640", "JSON lines", False), ("240x320", "annotated video", True))
+
+
+def network_fps(predictor: Predictor, frame_hw: tuple[int, int], repeats: int = 50) -> float:
+    """Frames per second of the backend's forward pass alone (median of `repeats`, after 5 warm-up runs)."""
+    x = preprocess(np.zeros((1, *frame_hw, 3), np.uint8), predictor.input_hw)
+    times = []
+    for i in range(repeats + 5):
+        start = time.perf_counter()
+        predictor.backend.run(x)
+        if i >= 5:
+            times.append(time.perf_counter() - start)
+    return 1 / float(np.median(times))
+
+
+def upscaled(video: Path, out: Path, size: tuple[int, int]) -> Path:
+    capture = cv2.VideoCapture(str(video))
+    writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (size[1], size[0]))
+    while (frame := capture.read())[0]:
+        writer.write(cv2.resize(frame[1], (size[1], size[0]), interpolation=cv2.INTER_LINEAR))
+    writer.release()
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=100)
-    parser.add_argument("--backends", default="torch,onnxruntime,openvino,openvino-bf16")
+    parser.add_argument("--backends", default="openvino", help=f"comma separated: {', '.join(BACKEND_SPECS)}")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     config = load_checkpoint(default_model_path())["config"]
     size = tuple(config["resize"]) if config.get("resize") else (240, 320)
-    results = {"cpu": cpu_name(), "threads": args.threads, "model_input": f"{size[0]}x{size[1]}", "runs": []}
+    results = {"cpu": cpu_name(), "threads": args.threads, "model_input": f"{size[0]}x{size[1]}",
+               "frames": args.frames, "runs": []}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        clips = {}
-        for preset, label in (("cad60", "240x320"), ("cad120", "480x640")):
-            generate(SynthConfig(preset=preset, frames=args.frames, seed=8000, sequence_length=args.frames,
-                                 scenario="approach"), tmp / preset, workers=2, progress=False)
-            clips[label] = write_clip_video(tmp / preset, tmp / f"{preset}.mp4")
+        generate(SynthConfig(preset="cad60", frames=args.frames, seed=8000, sequence_length=args.frames,
+                             scenario="approach"), tmp / "cad60", workers=2, progress=False)
+        clips = {"240x320": write_clip_video(tmp / "cad60", tmp / "cad60.mp4")}
+        clips["480x640"] = upscaled(clips["240x320"], tmp / "cad60-480x640.mp4", (480, 640))
         for spec in args.backends.split(","):
             backend, precision = BACKEND_SPECS[spec]
             if backend == "torch":
@@ -49,10 +81,16 @@ def main() -> None:
                                          tmp / f"m-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}",
                                          precision=precision, input_hw=size, calib=tmp / "cad60")
             predictor = Predictor(path, backend=backend, threads=args.threads)
-            for label, clip in clips.items():
-                summary = run(str(clip), predictor, RunConfig(out=tmp / f"out-{spec}-{label}"))
-                row = {"backend": spec, "frames": label, "end_to_end_fps": round(summary.fps, 1),
-                       "model_and_people_fps": round(summary.model_fps, 1), "frames_processed": summary.frames}
+            for label, output, draw in CASES:
+                frame_hw = tuple(int(v) for v in label.split("x"))
+                before = network_fps(predictor, frame_hw)
+                summary = run(str(clips[label]), predictor,
+                              RunConfig(out=tmp / f"out-{spec}-{label}-{draw}", draw=draw))
+                network = (before + network_fps(predictor, frame_hw)) / 2
+                row = {"backend": spec, "frames": label, "output": output, "end_to_end_fps": round(summary.fps, 1),
+                       "network_only_fps": round(network, 1), "kept": round(summary.fps / network, 3),
+                       "frames_processed": summary.frames,
+                       "stages_ms": {stage: round(ms, 3) for stage, ms in summary.profile().items()}}
                 results["runs"].append(row)
                 print(json.dumps(row), flush=True)
     if args.json:
