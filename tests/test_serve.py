@@ -94,3 +94,20 @@ def test_websocket_stream_tracks_people_and_survives_bad_frames(client):
     assert len(tracks) == 1 and None not in tracks  # one person, one track over the stream
     distances = [a["people"][0]["distance_m"] for a in answers]
     assert distances[0] > distances[1] > distances[2]  # walking toward the camera
+
+
+def test_cli_serve_builds_the_app_from_its_options(monkeypatch, capsys):
+    import hdes.serve.server
+    from hdes.cli import main
+
+    served = {}
+    monkeypatch.setattr(hdes.serve.server, "run_server", lambda app, host, port: served.update(app=app, host=host,
+                                                                                               port=port))
+    assert main(["serve", "--port", "8123", "--warn-distance", "1.5", "--max-upload-mb", "0.01"]) == 0
+    assert "http://127.0.0.1:8123/" in capsys.readouterr().out
+    assert (served["host"], served["port"]) == ("127.0.0.1", 8123)
+    with TestClient(served["app"]) as client:
+        assert client.get("/health").json()["model"] == "hdesnet"  # the shipped weights
+        noise = np.random.default_rng(0).integers(0, 256, (96, 128, 3), dtype=np.uint8)  # ~37 kB as PNG
+        response = client.post("/predict", files={"image": ("big.png", png(noise), "image/png")})
+        assert response.status_code == 413 and "0.01 MB limit" in response.json()["detail"]
