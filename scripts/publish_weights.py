@@ -5,8 +5,11 @@
 - checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always (overwritten in
   place): a fresh machine continues with `hdes train --init` from it.
 - src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt, only if it
-  beats the committed weights on RUN's validation split by --metric without a lower People IoU.
-  Both are scored here, on the same frames, with `hdes eval`'s code.
+  beats the committed weights by --metric without a lower People IoU on two sets: RUN's own
+  validation split, and a selection set of fresh CAD-60-like scenes at native resolution (seed
+  8000: not the model card's test seeds 9000+, so the test sets never choose the weights).
+  A run's own split alone is not enough: stage 2's randomised split preferred weights that were
+  worse on plain CAD-60-like scenes. Both are scored here, on the same frames, with `hdes eval`'s code.
 """
 
 from __future__ import annotations
@@ -18,12 +21,14 @@ from pathlib import Path
 
 import torch
 
+from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.predictor import default_model_path
 from hdes.engine.checkpoint import load_checkpoint, save_weights
 from hdes.engine.config import VAL_METRICS, TrainConfig
 from hdes.engine.evaluate import run_evaluation
 
 LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
+SELECTION = SynthConfig(preset="cad60", frames=100, seed=8000)
 
 
 def score(weights: Path, data: str, split: str) -> dict:
@@ -42,22 +47,26 @@ def main() -> None:
     print(f"wrote {LATEST}")
     best = load_checkpoint(args.run / "best.pt")
     config = TrainConfig.from_dict(best["config"])
+    selection = Path("runs/selection-cad60")
+    generate(SELECTION, selection, workers=2)
+    sets = {f"{config.data} ({config.val_split})": (config.data, config.val_split), str(selection): (selection, "all")}
+    higher = VAL_METRICS[args.metric]
+    better = True
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"
         save_weights(candidate, best)  # fp16, scored as it would ship
-        new, old = score(candidate, config.data, config.val_split), score(default_model_path(), config.data,
-                                                                         config.val_split)
-        higher = VAL_METRICS[args.metric]
-        better = (new[args.metric] > old[args.metric]) if higher else (new[args.metric] < old[args.metric])
-        better = better and new["people_iou"] >= old["people_iou"]
-        for name, results in (("committed", old), ("candidate", new)):
-            print(f"{name}: {args.metric} {results[args.metric]:.4f}, People IoU {results['people_iou']:.4f}, "
-                  f"RMSE {results['rmse']:.4f} m on {config.data} ({config.val_split})")
-        if better:
-            save_weights(default_model_path(), best)
-            print(f"wrote {default_model_path()} (step {best.get('global_step')})")
-        else:
-            print("the committed weights stay: the candidate does not beat them")
+        for label, (data, split) in sets.items():
+            new, old = score(candidate, data, split), score(default_model_path(), data, split)
+            wins = (new[args.metric] > old[args.metric]) if higher else (new[args.metric] < old[args.metric])
+            better = better and wins and new["people_iou"] >= old["people_iou"]
+            for name, results in (("committed", old), ("candidate", new)):
+                print(f"{name}: {args.metric} {results[args.metric]:.4f}, People IoU {results['people_iou']:.4f}, "
+                      f"RMSE {results['rmse']:.4f} m on {label}")
+    if better:
+        save_weights(default_model_path(), best)
+        print(f"wrote {default_model_path()} (step {best.get('global_step')})")
+    else:
+        print("the committed weights stay: the candidate does not beat them on both sets")
 
 
 if __name__ == "__main__":

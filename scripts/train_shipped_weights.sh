@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-FRAMES=${FRAMES:-12000}
+FRAMES=${FRAMES:-8824}
 # where stage 2 starts: the latest fp32 weights committed by the last sitting, else the v1 weights
 INIT=${INIT:-checkpoints/hdesnet_latest_fp32.safetensors}
 [ -f "$INIT" ] || INIT=src/hdes/weights/hdesnet_cad60.safetensors
@@ -23,7 +23,7 @@ if [ -f $RUNS/v2-hdesnet/last.pt ]; then
   $HDES train --resume $RUNS/v2-hdesnet
 else
   $HDES train --model hdesnet --data $RUNS/data/v2-train --out $RUNS/v2-hdesnet --init "$INIT" \
-    --recipe finetune --epochs ${EPOCHS:-6} --batch-size 16 --lr ${LR:-1e-3} --resize 120x160 \
+    --recipe finetune --epochs ${EPOCHS:-3} --batch-size 16 --lr ${LR:-1e-3} --resize 120x160 \
     --canonical-focal-ratio 0.809375 --depth-loss ${DEPTH_LOSS:-silog} --person-depth-weight ${PERSON_WEIGHT:-2} \
     --photo-negatives 0.1 --photo-backgrounds 0.3 --photo-textures 0.3 \
     --workers 2 --ckpt-every-steps 50 --val-every-steps 400 --val-metric person_distance_rel --seed 0
