@@ -1,3 +1,6 @@
+import re
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -146,6 +149,15 @@ def test_backbones_and_output_stride(backbone, output_stride):
 
 def test_width_multiplier_shrinks_mobilenet():
     assert count_parameters(models.build("hdesnet", width_mult=0.5)) < count_parameters(models.build("hdesnet"))
+
+
+def test_parameter_counts_match_the_readme_table():
+    """Every registered model's parameter count as the README's `hdes models` table prints it (M, 3 decimals)."""
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    table = dict(re.findall(r"^\| (\w+)\s*\| (\d+\.\d{3})\s*\| [\d.]+\s*\|", readme, re.M))
+    assert set(models.names()) <= set(table), sorted(set(models.names()) - set(table))
+    counted = {name: f"{count_parameters(models.build(name)) / 1e6:.3f}" for name in models.names()}
+    assert counted == {name: table[name] for name in models.names()}
 
 
 def test_published_parameter_counts():
