@@ -43,7 +43,7 @@ def _data_synth(args: argparse.Namespace) -> int:
     config = SynthConfig(preset=args.preset, frames=args.frames, start=args.start, seed=args.seed,
                          width=args.width, height=args.height, min_people=args.min_people,
                          max_people=args.max_people, clean_depth=args.clean_depth,
-                         sequence_length=args.sequence_length)
+                         sequence_length=args.sequence_length, scenario=args.scenario, randomize=args.randomize)
     rendered = generate(config, args.out, workers=args.workers, split_by=args.split_by)
     print(f"{args.out}: {rendered} frames rendered, {config.frames - rendered} already there")
     return 0
@@ -132,27 +132,47 @@ def _size(text: str | None) -> tuple[int, int] | None:
     return parse_size(text) if text else None
 
 
+def _config_fields(cls) -> list:
+    """The fields of a config dataclass that are command-line flags (those with help, not cli=False)."""
+    from dataclasses import fields
+
+    return [f for f in fields(cls) if "help" in f.metadata and f.metadata.get("cli", True)]
+
+
+def _add_config_flags(parser: argparse.ArgumentParser, cls, *, overrides: bool = False) -> None:
+    """One flag per field of `cls` (`--field-name`, `--no-field-name` for switches on by default).
+    overrides: every default is None ("keep the preset's value")."""
+    for f in _config_fields(cls):
+        flag, help_text = "--" + f.name.replace("_", "-"), f.metadata["help"]
+        suffix = " (default: the recipe's)" if overrides else "" if f.default is None else " (default: %(default)s)"
+        if isinstance(f.default, bool) and not overrides:
+            if f.default:
+                parser.add_argument("--no-" + f.name.replace("_", "-"), dest=f.name, action="store_false",
+                                    help=f"turn off: {help_text}")
+            else:
+                parser.add_argument(flag, dest=f.name, action="store_true", help=help_text)
+        elif f.metadata.get("size"):
+            parser.add_argument(flag, dest=f.name, type=_size, metavar="HxW", help=help_text)
+        else:
+            kind = float if f.default is None else type(f.default)
+            parser.add_argument(flag, dest=f.name, type=kind, choices=f.metadata.get("choices"),
+                                default=None if overrides else f.default, help=help_text + suffix)
+
+
 def _train(args: argparse.Namespace) -> int:
-    from .engine.config import TrainConfig, resolve_recipe
+    from .engine.config import Recipe, TrainConfig, resolve_recipe
     from .engine.trainer import resume_config, train
 
-    recipe = resolve_recipe(args.recipe, epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                            weight_decay=args.weight_decay, optimizer=args.optimizer, momentum=args.momentum,
-                            lr_step_epochs=args.lr_step_epochs, lr_gamma=args.lr_gamma)
     if args.resume:
         config = resume_config(args.resume, epochs=args.epochs)
     else:
         if not args.data or not args.out:
             raise ValueError("--data and --out are required (or --resume RUN)")
-        config = TrainConfig(
-            data=str(args.data), out=str(args.out), model=args.model, model_options=_model_options(args),
-            recipe=recipe, recipe_name=args.recipe, seed=args.seed, workers=args.workers, device=args.device,
-            precision=args.precision, channels_last=not args.no_channels_last, sync_bn=args.sync_bn,
-            resize=_size(args.resize), crop=_size(args.crop), hflip=not args.no_hflip,
-            color_jitter=args.color_jitter, depth_weight=args.depth_weight, seg_weight=args.seg_weight,
-            person_depth_weight=args.person_depth_weight,
-            val_split=args.val_split, val_metric=args.val_metric, ckpt_every_steps=args.ckpt_every_steps,
-            init=str(args.init) if args.init else None)
+        recipe = resolve_recipe(args.recipe, **{f.name: getattr(args, f.name) for f in _config_fields(Recipe)})
+        config = TrainConfig(data=str(args.data), out=str(args.out), model=args.model,
+                             model_options=_model_options(args), recipe=recipe, recipe_name=args.recipe,
+                             init=str(args.init) if args.init else None,
+                             **{f.name: getattr(args, f.name) for f in _config_fields(TrainConfig)})
     train(config, resume=bool(args.resume), stop_after_steps=args.max_steps)
     return 0
 
@@ -443,15 +463,15 @@ def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_train_commands(commands) -> None:
-    from .engine.config import RECIPES, VAL_METRICS
+    from .engine.config import RECIPES, Recipe, TrainConfig
 
     tr = commands.add_parser(
         "train", help="train a model with the paper's recipes",
         description="Train a model on an hdes dataset. Checkpoints (RUN/last.pt every --ckpt-every-steps "
                     "and every epoch, RUN/best.pt by --val-metric) are written atomically; --resume RUN "
                     "continues a killed run exactly where it stopped. Under torchrun it trains with DDP.",
-        epilog="recipes: " + "; ".join(f"{k}: {r.optimizer} lr {r.lr:g}, wd {r.weight_decay:g}, x{r.lr_gamma:g} "
-                                       f"every {r.lr_step_epochs} epochs, {r.epochs} epochs, batch {r.batch_size}"
+        epilog="recipes: " + "; ".join(f"{k}: {r.optimizer} lr {r.lr:g}, wd {r.weight_decay:g}, {r.schedule} "
+                                       f"schedule, {r.epochs} epochs, batch {r.batch_size}"
                                        for k, r in RECIPES.items()))
     _add_model_arguments(tr)
     tr.add_argument("--data", type=Path, help="dataset folder (hdes format)")
@@ -459,31 +479,9 @@ def _add_train_commands(commands) -> None:
     tr.add_argument("--resume", type=Path, metavar="RUN", help="continue the run in RUN (its saved config is used)")
     tr.add_argument("--init", type=Path, metavar="CKPT", help="start from a checkpoint's weights")
     tr.add_argument("--recipe", default="quick", choices=list(RECIPES), help="default: %(default)s")
-    for flag, kind in (("--epochs", int), ("--batch-size", int), ("--lr", float), ("--weight-decay", float),
-                       ("--momentum", float), ("--lr-step-epochs", int), ("--lr-gamma", float)):
-        tr.add_argument(flag, type=kind, help="override the recipe's value")
-    tr.add_argument("--optimizer", choices=["sgd", "adam"], help="override the recipe's optimizer")
+    _add_config_flags(tr, Recipe, overrides=True)
+    _add_config_flags(tr, TrainConfig)
     tr.add_argument("--max-steps", type=int, help="stop after this many steps in total (checkpointed)")
-    tr.add_argument("--seed", type=int, default=0, help="data order, augmentation and initialisation "
-                                                        "(default: %(default)s)")
-    tr.add_argument("--workers", type=int, default=2, help="data-loading processes (default: %(default)s)")
-    tr.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N (default: %(default)s)")
-    tr.add_argument("--precision", default="fp32", choices=["fp32", "bf16", "fp16"],
-                    help="autocast: bf16 on CPU or CUDA, fp16 (AMP) on CUDA (default: %(default)s)")
-    tr.add_argument("--no-channels-last", action="store_true", help="keep NCHW memory layout")
-    tr.add_argument("--sync-bn", action="store_true", help="SyncBatchNorm across GPUs")
-    tr.add_argument("--resize", metavar="HxW", help="resize frames first (default: native size, as the paper)")
-    tr.add_argument("--crop", metavar="HxW", help="random crop after resizing")
-    tr.add_argument("--no-hflip", action="store_true", help="no horizontal flips")
-    tr.add_argument("--color-jitter", type=float, default=0.0, help="brightness/contrast/saturation jitter")
-    tr.add_argument("--depth-weight", type=float, default=1.0, help="default: %(default)s")
-    tr.add_argument("--seg-weight", type=float, default=1.0, help="default: %(default)s")
-    tr.add_argument("--person-depth-weight", type=float, default=0.0, metavar="W",
-                    help="person pixels count 1+W times in the depth loss (default: %(default)s, the paper's)")
-    tr.add_argument("--val-split", default="test", help="split validated every epoch (default: %(default)s)")
-    tr.add_argument("--val-metric", default="rmse", choices=list(VAL_METRICS),
-                    help="picks RUN/best.pt (default: %(default)s)")
-    tr.add_argument("--ckpt-every-steps", type=int, default=200, help="default: %(default)s")
     tr.set_defaults(handler=_train)
 
     ev = commands.add_parser("eval", help="evaluate a checkpoint with the paper's metrics",
@@ -502,6 +500,8 @@ def _add_train_commands(commands) -> None:
 
 
 def _add_data_commands(commands) -> None:
+    from .data.synth.presets import PRESETS, SCENARIOS
+
     data = commands.add_parser("data", help="make, import, check and look at datasets",
                                description="Datasets in the hdes format (docs/DATASETS.md).")
     sub = data.add_subparsers(dest="data_command", metavar="COMMAND", required=True)
@@ -511,7 +511,7 @@ def _add_data_commands(commands) -> None:
                                        "casting). Reruns skip finished frames; the same seed gives "
                                        "bit-identical frames whatever the worker count.")
     synth.add_argument("--out", type=Path, required=True, help="dataset folder to create or extend")
-    synth.add_argument("--preset", default="cad60", choices=["cad60", "cad120", "epfl"],
+    synth.add_argument("--preset", default="cad60", choices=sorted(PRESETS),
                        help="camera, scenes and people like the paper's dataset (default: %(default)s)")
     synth.add_argument("--frames", type=int, default=200, help="frames to render (default: %(default)s)")
     synth.add_argument("--start", type=int, default=0, help="first frame index, to split work across "
@@ -524,6 +524,12 @@ def _add_data_commands(commands) -> None:
     synth.add_argument("--max-people", type=int, help="people per sequence, at most (default: the preset's)")
     synth.add_argument("--sequence-length", type=int, help="frames per sequence (default: the preset's, 20)")
     synth.add_argument("--clean-depth", action="store_true", help="exact depth: no sensor noise or dropouts")
+    synth.add_argument("--randomize", action="store_true",
+                       help="domain randomisation for training: varied rooms, clutter, posters and windows, "
+                            "tinted lights, camera 0.3-2.5 m high with 45-100 deg field of view, 1-4 people "
+                            "from 0.4 m, cut by the border, crouching and lying, camera effects")
+    synth.add_argument("--scenario", default="random", choices=list(SCENARIOS),
+                       help="random, or approach: one person walks up to the camera, another crosses")
     synth.add_argument("--split-by", default="sequence", choices=["sequence", "frame"],
                        help="9:1 train/test split unit (default: %(default)s, leak-free)")
     synth.set_defaults(handler=_data_synth)
