@@ -29,7 +29,8 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("runs/model_card"))
     parser.add_argument("--out", type=Path, default=Path("docs/model_card_eval.json"))
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--sets", default=",".join(TEST_SETS), help="comma-separated subset of: " + ", ".join(TEST_SETS))
+    parser.add_argument("--sets", default=",".join(TEST_SETS),
+                        help="comma-separated subset of: " + ", ".join(TEST_SETS))
     args = parser.parse_args()
     results = {}
     for name in args.sets.split(","):

@@ -61,10 +61,9 @@ def _blur(image: torch.Tensor, sigma: float) -> torch.Tensor:
     kernel = torch.exp(-x * x / (2 * sigma * sigma))
     kernel = kernel / kernel.sum()
     c = image.shape[0]
-    out = F.conv2d(F.pad(image[None], (radius, radius, 0, 0), mode="replicate"), kernel.view(1, 1, 1, -1).repeat(c, 1, 1, 1),
-                   groups=c)
-    out = F.conv2d(F.pad(out, (0, 0, radius, radius), mode="replicate"), kernel.view(1, 1, -1, 1).repeat(c, 1, 1, 1),
-                   groups=c)
+    rows, columns = kernel.view(1, 1, 1, -1).repeat(c, 1, 1, 1), kernel.view(1, 1, -1, 1).repeat(c, 1, 1, 1)
+    out = F.conv2d(F.pad(image[None], (radius, radius, 0, 0), mode="replicate"), rows, groups=c)
+    out = F.conv2d(F.pad(out, (0, 0, radius, radius), mode="replicate"), columns, groups=c)
     return out[0]
 
 

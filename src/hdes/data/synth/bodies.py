@@ -238,7 +238,8 @@ class BodyModel:
             colours[shirt & stripes] = look.shirt_stripes
         colours[trousers] = look.trousers
         if look.trouser_stripes is not None:
-            colours[trousers & (np.abs(np.abs(rest[:, 0]) - 0.12 * height * 0.5) < 0.012 * height)] = look.trouser_stripes
+            side_seam = np.abs(np.abs(rest[:, 0]) - 0.06 * height) < 0.012 * height
+            colours[trousers & side_seam] = look.trouser_stripes
         colours[region == "feet"] = look.shoes
         colours[hair] = look.hair
         colours[region == "eyes"] = (0.12, 0.09, 0.07)
