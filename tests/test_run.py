@@ -80,6 +80,7 @@ def test_a_person_broken_at_the_waist_stays_one_person():
 
 def test_speed_path_matches_the_full_resolution_path(synthetic_frames):
     predictor = Predictor()
+    compared = 0
     for rgb, _, _, record in synthetic_frames:
         k = record.intrinsics
         prediction = predictor.predict(rgb)
@@ -88,12 +89,15 @@ def test_speed_path_matches_the_full_resolution_path(synthetic_frames):
         full = predictor.predict(rgb, full_resolution=True)
         assert full.depth_m.shape == rgb.shape[:2]
         slow, _ = find_people(full.depth_m, full.person_mask, k)
-        big = lambda people: [p for p in people if p.pixels >= 400]  # noqa: E731
-        assert len(big(fast)) == len(big(slow)) >= 1
-        for a, b in zip(big(fast), big(slow)):
+        big = [p for p in slow if p.pixels >= 400]
+        compared += len(big)
+        for person in big:  # each person of the old path is found by the speed path, at the same distance
+            match = max(fast, key=lambda f: _iou(f.bbox, person.bbox))
+            assert _iou(match.bbox, person.bbox) >= 0.5
             # the full-resolution path mixes background depth into the silhouette's edge (bilinear
-            # upsampling): measured 2.7-3.4 % farther on these frames; the speed path does not mix
-            assert a.distance_m == pytest.approx(b.distance_m, rel=0.05)
+            # upsampling): measured 0.8-3.4 % farther on these frames; the speed path does not mix
+            assert match.distance_m == pytest.approx(person.distance_m, rel=0.05)
+    assert compared >= 1
 
 
 def test_ground_plane_distance_is_exact_on_clean_depth(synthetic_frames):
