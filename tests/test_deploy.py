@@ -110,6 +110,49 @@ def test_export_cli_errors(tmp_path, capsys):
     assert "no such checkpoint" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("name, backend", [("m.onnx", "onnxruntime"), ("m.xml", "openvino"), ("m.engine", "tensorrt"),
+                                           ("best.pt", "torch"), ("w.safetensors", "torch"), ("runs/x", "torch")])
+def test_backend_is_picked_from_the_file_suffix(name, backend):
+    from hdes.deploy.backends import backend_for
+
+    assert backend_for(name) == backend
+
+
+def test_predictor_opens_exports_by_their_suffix(exported, frames):
+    for key, backend in (("onnx", "onnxruntime"), ("openvino", "openvino")):
+        predictor = Predictor(exported[key])  # the README's hdes.Predictor("model.onnx")
+        assert predictor.backend.name == backend and predictor.input_hw == SIZE
+        assert np.isfinite(predictor.predict(frames[0]).depth_m).all()
+
+
+def test_export_cli_writes_a_model_that_matches_torch(tmp_path, capsys, frames):
+    from hdes.deploy.predictor import default_model_path
+
+    out = tmp_path / "shipped.onnx"
+    assert main(["export", "--ckpt", str(default_model_path()), "--format", "onnx", "--size", "64x80",
+                 "--out", str(out)]) == 0
+    assert f"{out}: onnx fp32" in capsys.readouterr().out
+    assert [p.name for p in tmp_path.iterdir()] == ["shipped.onnx"]  # no temp files left behind
+    exported = Predictor(out).predict(frames[0])
+    reference = Predictor(default_model_path(), input_hw=(64, 80)).predict(frames[0])
+    assert exported.depth_m.shape == reference.depth_m.shape
+    assert np.median(np.abs(exported.depth_m - reference.depth_m)) < 0.01
+
+
+def test_int8_export_keeps_every_metadata_key(model, exported, frames, tmp_path):
+    import onnx
+    from PIL import Image
+
+    for i, frame in enumerate(frames):
+        Image.fromarray(frame).save(tmp_path / f"{i}.png")
+    int8 = export(model, model_info(model, "hdesnet", {"width_mult": 0.5}, SIZE), "onnx", tmp_path / "q.onnx",
+                  precision="int8", calib=tmp_path)
+    meta = {key: {p.key: p.value for p in onnx.load(str(path)).metadata_props} for key, path in
+            (("fp32", exported["onnx"]), ("int8", int8))}
+    assert set(meta["int8"]) == set(meta["fp32"]) and meta["int8"]["precision"] == "int8"
+    assert Predictor(int8).info.precision == "int8"
+
+
 @pytest.fixture(scope="module")
 def shipped_frames(tmp_path_factory):
     """Synthetic CAD-60-like frames (the shipped model's domain) and a calibration set."""
