@@ -8,10 +8,10 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
-from .data.format import PERSON_CLASS
+from .data.format import IGNORE_LABEL, PERSON_CLASS
 from .resample import resize_depth, resize_labels
 
-IGNORE_INDEX = 255
+IGNORE_INDEX = IGNORE_LABEL  # the label of unknown pixels, as the dataset format writes it
 
 
 @dataclass(frozen=True)
