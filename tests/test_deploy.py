@@ -57,8 +57,8 @@ def test_onnx_has_named_io_opset_and_metadata(exported):
 
 @pytest.mark.parametrize("backend, key", [("onnxruntime", "onnx"), ("openvino", "openvino")])
 def test_fp32_parity_with_torch(model, frames, exported, backend, key):
-    reference = Predictor(model, input_hw=SIZE).predict(list(frames))  # like-for-like: the export's input size
-    results = Predictor(exported[key], backend=backend).predict(list(frames))
+    reference = Predictor(model, input_hw=SIZE).predict(list(frames), full_resolution=True)  # the export's size
+    results = Predictor(exported[key], backend=backend).predict(list(frames), full_resolution=True)
     for ref, out in zip(reference, results):
         assert out.depth_m.shape == (120, 160) and out.person_mask.dtype == bool
         assert np.abs(ref.depth_m - out.depth_m).max() < 1e-3
@@ -78,8 +78,8 @@ def test_dynamic_onnx_takes_any_size_and_batch(model, exported):
 
 def test_single_frame_and_batch_api(model, frames):
     predictor = Predictor(model)
-    one = predictor.predict(frames[0])
-    many = predictor.predict(frames)
+    one = predictor.predict(frames[0], full_resolution=True)
+    many = predictor.predict(frames, full_resolution=True)
     assert one.depth_m.shape == (120, 160) and len(many) == 2
     assert np.allclose(one.depth_m, many[0].depth_m, atol=1e-5)
     with pytest.raises(ValueError, match="uint8"):
