@@ -122,3 +122,32 @@ def test_folder_from_before_an_option_existed_is_accepted(tmp_path):
     del meta["synthetic"]["scenario"]  # written by a version without the option
     (out / "dataset.json").write_text(json.dumps(meta))
     assert generate(SynthConfig(frames=2, **SMALL), out, progress=False) == 1
+
+
+def _children(pid: int) -> set[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return {int(p) for p in path.read_text().split()} if path.exists() else set()
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc to find the workers")
+def test_workers_end_with_a_killed_run(tmp_path):
+    """kill -9 of `hdes data synth` leaves no worker rendering on, orphaned."""
+    out = tmp_path / "killed"
+    command = [sys.executable, "-m", "hdes.cli", "data", "synth", "--out", str(out), "--frames", "40",
+               "--workers", "2", "--width", "96", "--height", "72", "--sequence-length", "2"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 180
+    while time.time() < deadline and len(list((out / "records").glob("*.json"))) < 2:
+        time.sleep(0.1)
+    workers = _children(process.pid)
+    assert len(workers) >= 2
+    process.kill()
+    process.wait()
+    deadline = time.time() + 20
+    while time.time() < deadline and any(Path(f"/proc/{w}").exists() and
+                                         "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2] for w in workers):
+        time.sleep(0.2)
+    alive = [w for w in workers if Path(f"/proc/{w}").exists()
+             and Path(f"/proc/{w}/stat").read_text().split()[2] != "Z"]
+    assert not alive, f"workers still running after the kill: {alive}"
+    assert "Traceback" not in process.stderr.read().decode()

@@ -199,3 +199,19 @@ def test_schedules_start_and_end_where_they_should(schedule):
         assert factors[0] == 1.0
     if schedule == "step":
         assert factors[19] == 1.0 and factors[20] == 0.5
+
+
+def test_a_fresh_run_clears_the_logs_of_one_that_died_before_its_first_checkpoint(synth_set, tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text('{"seed": 99}')
+    (out / "log.csv").write_text("kind,epoch,step,loss\ntrain,0,1,123.0\ntrain,0,2,456.0\n")
+    (out / "tensorboard").mkdir()
+    (out / "tensorboard" / "events.out.tfevents.0").write_text("old")
+    train(config(synth_set, out, recipe=resolve_recipe("quick", epochs=1, batch_size=4)), progress=False,
+          stop_after_steps=1)
+    printed = capsys.readouterr()
+    assert "removing the logs of a run that stopped before its first checkpoint" in printed.out + printed.err
+    assert losses(out) != [123.0, 456.0] and len(losses(out)) == 1
+    assert json.loads((out / "config.json").read_text())["seed"] == 0
+    assert not (out / "tensorboard" / "events.out.tfevents.0").exists()

@@ -11,6 +11,9 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing
+import os
+import threading
+import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -279,7 +282,16 @@ def write_frame(root: Path, rgb: np.ndarray, depth_m: np.ndarray, mask: np.ndarr
 _worker: dict[str, object] = {}
 
 
-def _init_worker(config: SynthConfig, root: str) -> None:
+def _exit_with(parent_pid: int) -> None:
+    """Ends this worker as soon as the process that started it is gone (killed with -9, say),
+    instead of rendering on, orphaned, into a pipe nobody reads."""
+    while os.getppid() == parent_pid:
+        time.sleep(0.5)
+    os._exit(0)
+
+
+def _init_worker(config: SynthConfig, root: str, parent_pid: int) -> None:
+    threading.Thread(target=_exit_with, args=(parent_pid,), daemon=True).start()
     _worker["renderer"] = FrameRenderer(config)
     _worker["root"] = Path(root)
 
@@ -327,7 +339,8 @@ def generate(config: SynthConfig, out: Path, *, workers: int = 1, progress: bool
             bar.update()
     elif todo:
         context = multiprocessing.get_context("spawn")  # fork after torch has run threads can deadlock
-        with context.Pool(workers, initializer=_init_worker, initargs=(config, str(out))) as pool:
+        with context.Pool(workers, initializer=_init_worker,
+                          initargs=(config, str(out), os.getpid())) as pool:
             for _ in pool.imap_unordered(_render_and_write, todo, chunksize=max(1, min(8, len(todo) // workers))):
                 bar.update()
     bar.close()
