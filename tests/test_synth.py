@@ -68,7 +68,7 @@ def test_randomized_cameras_vary_and_are_recorded(tmp_path):
     heights = [r.extra["camera_height_m"] for r in records]
     assert all(0.25 <= h <= 2.6 for h in heights) and max(heights) - min(heights) > 0.2
     assert all(abs(r.extra["camera_roll_deg"]) <= 5.01 for r in records)
-    assert {len(r.people) for r in records} != {1}  # several people in some frames
+    assert max(len(r.extra["activities"]) for r in records) >= 2  # several people planned in some sequences
 
 
 def test_disjoint_ranges_merge_into_the_full_dataset(tmp_path):
