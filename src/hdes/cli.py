@@ -331,6 +331,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_predictor_arguments(parser: argparse.ArgumentParser) -> None:
+    """The model, runtime and camera flags that `hdes run` and `hdes serve` share."""
+    from .cameras import CAMERAS, DEFAULT_CAMERA
+
+    parser.add_argument("--model", help="checkpoint, .safetensors, .onnx, .xml or .engine (default: the shipped "
+                                        "HDES-Net weights)")
+    parser.add_argument("--backend", choices=["torch", "onnxruntime", "openvino", "tensorrt"],
+                        help="default: from the model file's extension")
+    parser.add_argument("--device", default="cpu", help="default: %(default)s")
+    parser.add_argument("--threads", type=int, help="inference threads")
+    parser.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels of the frames")
+    parser.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics)")
+    parser.add_argument("--camera", default=DEFAULT_CAMERA, choices=sorted(CAMERAS),
+                        help="camera preset used when neither --intrinsics nor --hfov is given: its focal length "
+                             "scaled to the frame width (default: %(default)s, Kinect v1, 63 degrees)")
+
+
 def _add_run_commands(commands) -> None:
     r = commands.add_parser(
         "run", help="depth, person masks and each person's distance on images, videos or a camera",
@@ -340,20 +357,10 @@ def _add_run_commands(commands) -> None:
                     "contact, nearest point, 3D centroid, bearing and box. Writes an annotated video (or PNGs "
                     "for images) and people.jsonl to --out; without --out or --json, one line per frame.")
     r.add_argument("source", help="image, folder, video file or camera index (0, 1, ...)")
-    r.add_argument("--model", help="checkpoint, .safetensors, .onnx, .xml or .engine (default: the shipped "
-                                   "HDES-Net weights)")
-    r.add_argument("--backend", choices=["torch", "onnxruntime", "openvino", "tensorrt"],
-                   help="default: from the model file's extension")
-    r.add_argument("--device", default="cpu", help="default: %(default)s")
-    r.add_argument("--threads", type=int, help="inference threads")
+    _add_predictor_arguments(r)
     r.add_argument("--out", type=Path, help="folder for annotated.mp4 / annotated/*.png and people.jsonl")
     r.add_argument("--show", action="store_true", help="show the annotated frames in a window")
     r.add_argument("--json", action="store_true", help="print each frame's JSON line to stdout")
-    r.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels of the source frames")
-    r.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics)")
-    r.add_argument("--camera", default="cad60", choices=["cad60", "cad120", "epfl"],
-                   help="camera preset used when neither --intrinsics nor --hfov is given: its focal length "
-                        "scaled to the frame width (default: %(default)s, Kinect v1, 63 degrees)")
     r.add_argument("--camera-height", type=float, metavar="M",
                    help="camera height above the floor: adds distances from the feet on the floor and from "
                         "body height, fused with the network's (the pitch is fitted from the depth)")
@@ -374,26 +381,15 @@ def _add_run_commands(commands) -> None:
                         "(pip install 'hdes[rerun]')")
     r.set_defaults(handler=_run)
 
-    from .cameras import CAMERAS
-
     s = commands.add_parser(
         "serve", help="a web page and a JSON API: upload an image or a video, or use the webcam",
         description="Serve the model on a web page (annotated frame, colourised depth, each person's distance, "
                     "FPS and latency) and a JSON API: POST /predict, GET /health, WebSocket /ws. "
                     "API docs at /docs. Needs pip install 'hdes[serve]'.")
-    s.add_argument("--model", help="checkpoint, .safetensors, .onnx, .xml or .engine (default: the shipped "
-                                   "HDES-Net weights)")
-    s.add_argument("--backend", choices=["torch", "onnxruntime", "openvino", "tensorrt"],
-                   help="default: from the model file's extension")
-    s.add_argument("--device", default="cpu", help="default: %(default)s")
-    s.add_argument("--threads", type=int, help="inference threads")
+    _add_predictor_arguments(s)
     s.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s, this "
                                                        "machine only; 0.0.0.0 for the network)")
     s.add_argument("--port", type=int, default=8000, help="default: %(default)s")
-    s.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels of the frames")
-    s.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics)")
-    s.add_argument("--camera", default="cad60", choices=sorted(CAMERAS),
-                   help="camera preset when neither --intrinsics nor --hfov is given (default: %(default)s)")
     s.add_argument("--warn-distance", type=float, metavar="M", help="flag people nearer than M metres")
     s.add_argument("--max-upload-mb", type=float, default=20.0, help="larger uploads are refused "
                                                                      "(default: %(default)s)")

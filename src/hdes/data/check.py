@@ -14,7 +14,6 @@ from .format import (DEPTH_SCALE_MM, IGNORE_LABEL, SPLITS, DatasetError, FrameRe
 #: a millimetre depth map whose median valid value is below this (mm) is in metres or centimetres
 METRES_BELOW_MM = 30
 CENTIMETRES_BELOW_MM = 500
-CLOSE_UP_M = 0.6  # a person this near may fill the frame: depth all below 0.5 m is then plausible
 
 
 @dataclass(frozen=True)
@@ -51,14 +50,13 @@ DEPTH_SAMPLE_FRAMES = 16
 
 
 def check_depth_units(path: Path, depth_mm: np.ndarray, max_depth_m: float | None = None,
-                      nearest_person_m: float | None = None, known_units: bool = False) -> None:
+                      known_units: bool = False) -> None:
     """Raise if a depth PNG looks like metres or centimetres instead of millimetres, or goes beyond
     the dataset's declared max_depth_m (depth in 0.1 mm looks like that).
 
     Units are judged on the deepest pixel: a frame whose every pixel lies within 3 cm (metres) or
-    0.5 m (centimetres) is taken as wrong units, unless its record puts a person nearer than
-    0.6 m (a close-up that fills the frame) or the units are known (`hdes data synth` writes
-    millimetres, and its randomised cameras may face furniture from 0.3 m)."""
+    0.5 m (centimetres) is taken as wrong units, unless the units are known (`hdes data synth`
+    writes millimetres, and its randomised cameras may face a person or furniture from 0.3 m)."""
     valid = depth_mm[depth_mm > 0]
     if valid.size == 0:
         return
@@ -73,8 +71,7 @@ def check_depth_units(path: Path, depth_mm: np.ndarray, max_depth_m: float | Non
     if deepest < METRES_BELOW_MM:
         raise DatasetError(f"{path}: depth looks like metres (deepest {deepest:.0f}); store millimetres "
                            f"(x{DEPTH_SCALE_MM:.0f}) or import with --depth-scale")
-    close_up = nearest_person_m is not None and nearest_person_m < CLOSE_UP_M
-    if deepest < CENTIMETRES_BELOW_MM and not close_up:
+    if deepest < CENTIMETRES_BELOW_MM:
         raise DatasetError(f"{path}: depth looks like centimetres (deepest {deepest:.0f}); store millimetres "
                            f"(x10) or import with --depth-scale")
 
@@ -82,11 +79,6 @@ def check_depth_units(path: Path, depth_mm: np.ndarray, max_depth_m: float | Non
 def _units_known(meta: dict) -> bool:
     """Datasets that `hdes data synth` wrote hold millimetres by construction."""
     return "synthetic" in meta
-
-
-def _nearest_person_m(record: FrameRecord) -> float | None:
-    distances = [p.distance_m for p in record.people or [] if p.distance_m]
-    return min(distances) if distances else None
 
 
 def _declared_max_depth_m(meta: dict) -> float | None:
@@ -105,8 +97,7 @@ def check_depth_sample(root: Path, meta: dict, records: list[FrameRecord]) -> No
         depth = read_png(path)
         if depth.dtype != np.uint16:
             raise DatasetError(f"{path}: depth must be a 16-bit PNG in millimetres, got {depth.dtype}")
-        check_depth_units(path, depth, _declared_max_depth_m(meta), _nearest_person_m(records[index]),
-                          _units_known(meta))
+        check_depth_units(path, depth, _declared_max_depth_m(meta), _units_known(meta))
 
 
 def check_dataset(root: Path, progress: bool = True) -> DatasetReport:
@@ -138,8 +129,7 @@ def check_dataset(root: Path, progress: bool = True) -> DatasetReport:
                                    f"{record.width}x{record.height}")
         if depth.dtype != np.uint16:
             raise DatasetError(f"{paths['depth']}: depth must be a 16-bit PNG in millimetres, got {depth.dtype}")
-        check_depth_units(paths["depth"], depth, _declared_max_depth_m(meta), _nearest_person_m(record),
-                          _units_known(meta))
+        check_depth_units(paths["depth"], depth, _declared_max_depth_m(meta), _units_known(meta))
         ids = set(np.unique(mask).tolist()) - {0, IGNORE_LABEL}
         if record.people is not None:
             recorded = {p.id for p in record.people}

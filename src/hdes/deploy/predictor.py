@@ -53,7 +53,9 @@ class Predictor:
         x = preprocess(batch, self.input_hw)
         preprocessed = time.perf_counter()
         depth, seg = self.backend.run(x)
-        depth = depth * self._depth_scales(batch.shape[2], intrinsics)
+        scale = self._depth_scale(batch.shape[2], intrinsics)
+        if scale != 1.0:
+            depth = depth * scale
         ran = time.perf_counter()
         results = postprocess(depth, seg, batch.shape[1:3], self.info.max_depth_m)
         if full_resolution:
@@ -64,7 +66,7 @@ class Predictor:
         return results[0] if single else results
 
 
-    def _depth_scales(self, frame_width: int, intrinsics: Intrinsics | None) -> float:
+    def _depth_scale(self, frame_width: int, intrinsics: Intrinsics | None) -> float:
         """Metres per unit of network depth (canonical-camera models); the default camera when the
         frames' intrinsics are not given."""
         fx = intrinsics.fx if intrinsics is not None else camera_focal_ratio() * frame_width

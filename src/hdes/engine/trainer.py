@@ -8,6 +8,7 @@ RUN/last.pt and RUN/best.pt.
 from __future__ import annotations
 
 import math
+import shutil
 import time
 from contextlib import nullcontext
 from dataclasses import dataclass, replace
@@ -148,8 +149,6 @@ def _check_out(config: TrainConfig, resume: bool) -> dict | None:
         raise ValueError(f"{out}: holds a run already; continue it with --resume {out} or choose another --out")
     leftovers = [out / name for name in RUN_FILES if (out / name).exists()]
     if leftovers:
-        import shutil
-
         tqdm.write(f"{out}: removing the logs of a run that stopped before its first checkpoint")
         for path in leftovers:
             shutil.rmtree(path) if path.is_dir() else path.unlink()

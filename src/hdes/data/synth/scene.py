@@ -179,7 +179,8 @@ def sample_room(rng: np.random.Generator, kind: str, max_depth_m: float, varied:
         walls = _vary_surfaces(rng, meshes, (x0, x1, y0, y1, height))
         _decorate_walls(rng, meshes, walls, (x0, x1, y0, y1, height))
         for _ in range(int(rng.integers(2, 9))):
-            _clutter_item(rng, meshes, float(rng.uniform(x0 + 0.3, x1 - 0.3)), float(rng.uniform(y0 + 1.5, y1 - 0.3)))
+            add_clutter(rng, meshes, float(rng.uniform(x0 + 0.3, x1 - 0.3)),
+                        float(rng.uniform(y0 + 1.5, y1 - 0.3)))
         n_extra = int(rng.integers(0, 3))
         extra = np.array([(rng.uniform(x0 + 0.5, x1 - 0.5), rng.uniform(0.5, length * 0.8),
                            rng.uniform(1.0, height - 0.1)) for _ in range(n_extra)], np.float32).reshape(-1, 3)
@@ -243,8 +244,9 @@ def _decorate_walls(rng: np.random.Generator, meshes: SceneMeshes, walls: list[i
                                         plane=plane, seed=int(rng.integers(1 << 30))))
 
 
-def _clutter_item(rng: np.random.Generator, meshes: SceneMeshes, x: float, y: float) -> None:
-    """One free-standing object at (x, y): boxes, bags, plants, lamps, screens on tables, chairs, coat racks."""
+def add_clutter(rng: np.random.Generator, meshes: SceneMeshes, x: float, y: float) -> None:
+    """One free-standing object at (x, y): boxes, bags, plants, lamps, screens on tables, chairs, coat racks,
+    shelves (the generator also puts them beside people, as hard negatives)."""
     item = ("box", "bag", "plant", "lamp", "screen", "chair", "rack", "shelf")[rng.integers(8)]
     colour = Material(("fabric", "wood", "metal", "paint")[rng.integers(4)], _random_colour(rng, 0.8),
                       _random_colour(rng, 0.8), float(rng.uniform(0.05, 0.3)))
@@ -300,11 +302,6 @@ def _clutter_item(rng: np.random.Generator, meshes: SceneMeshes, x: float, y: fl
                                Material("paint", _random_colour(rng, 0.9), _random_colour(rng), 0.1))
         for sx in (-1, 1):
             meshes.add_box((x + sx * w / 2 - 0.015, y - d / 2, 0), (x + sx * w / 2 + 0.015, y + d / 2, h), colour)
-
-
-def add_clutter(rng: np.random.Generator, meshes: SceneMeshes, x: float, y: float) -> None:
-    """A free-standing object at (x, y) (public: the generator puts hard negatives beside people)."""
-    _clutter_item(rng, meshes, x, y)
 
 
 def _hash(p: np.ndarray) -> np.ndarray:
