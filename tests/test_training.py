@@ -215,3 +215,20 @@ def test_a_fresh_run_clears_the_logs_of_one_that_died_before_its_first_checkpoin
     assert losses(out) != [123.0, 456.0] and len(losses(out)) == 1
     assert json.loads((out / "config.json").read_text())["seed"] == 0
     assert not (out / "tensorboard" / "events.out.tfevents.0").exists()
+
+
+def test_mixed_data_trains_on_every_train_split_and_validates_on_the_first(synth_set, tmp_path):
+    other = tmp_path / "epfl"
+    generate(SynthConfig(preset="epfl", frames=12, seed=2, width=96, height=72), other, progress=False)
+    run = tmp_path / "run"
+    assert main(["train", "--data", str(synth_set), "--mix-data", str(other), "--out", str(run),
+                 "--width-mult", "0.25", "--epochs", "1", "--batch-size", "4", "--resize", "64x80",
+                 "--workers", "0", "--device", "cpu"]) == 0
+    from hdes.data.format import read_split
+
+    train_frames = len(read_split(synth_set, "train")) + len(read_split(other, "train"))
+    assert len(losses(run)) == train_frames // 4 > len(read_split(synth_set, "train")) // 4
+    assert json.loads((run / "config.json").read_text())["mix_data"] == [str(other)]
+    from hdes.engine.trainer import resume_config
+
+    assert resume_config(run).mix_data == (str(other),)

@@ -6,7 +6,7 @@ import argparse
 import json
 import os
 import sys
-from dataclasses import asdict
+from dataclasses import asdict, fields
 from pathlib import Path
 
 from tqdm import tqdm
@@ -134,8 +134,6 @@ def _size(text: str | None) -> tuple[int, int] | None:
 
 def _config_fields(cls) -> list:
     """The fields of a config dataclass that are command-line flags (those with help, not cli=False)."""
-    from dataclasses import fields
-
     return [f for f in fields(cls) if "help" in f.metadata and f.metadata.get("cli", True)]
 
 
@@ -169,7 +167,8 @@ def _train(args: argparse.Namespace) -> int:
         if not args.data or not args.out:
             raise ValueError("--data and --out are required (or --resume RUN)")
         recipe = resolve_recipe(args.recipe, **{f.name: getattr(args, f.name) for f in _config_fields(Recipe)})
-        config = TrainConfig(data=str(args.data), out=str(args.out), model=args.model,
+        config = TrainConfig(data=str(args.data), mix_data=tuple(map(str, args.mix_data)), out=str(args.out),
+                             model=args.model,
                              model_options=_model_options(args), recipe=recipe, recipe_name=args.recipe,
                              init=str(args.init) if args.init else None,
                              **{f.name: getattr(args, f.name) for f in _config_fields(TrainConfig)})
@@ -470,8 +469,10 @@ def _add_train_commands(commands) -> None:
                                        f"schedule, {r.epochs} epochs, batch {r.batch_size}"
                                        for k, r in RECIPES.items()))
     _add_model_arguments(tr)
-    tr.add_argument("--data", type=Path, help="dataset folder (hdes format)")
-    tr.add_argument("--out", type=Path, help="run folder to create")
+    help_of = {f.name: f.metadata["help"] for f in fields(TrainConfig)}
+    tr.add_argument("--data", type=Path, help=help_of["data"])
+    tr.add_argument("--mix-data", type=Path, nargs="+", default=[], metavar="DIR", help=help_of["mix_data"])
+    tr.add_argument("--out", type=Path, help=help_of["out"])
     tr.add_argument("--resume", type=Path, metavar="RUN", help="continue the run in RUN (its saved config is used)")
     tr.add_argument("--init", type=Path, metavar="CKPT", help="start from a checkpoint's weights")
     tr.add_argument("--recipe", default="quick", choices=list(RECIPES), help="default: %(default)s")

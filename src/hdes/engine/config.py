@@ -59,6 +59,8 @@ VAL_METRICS = {"rmse": False, "mae": False, "absrel": False, "delta1": True, "pe
 @dataclass(frozen=True)
 class TrainConfig:
     data: str = _opt(None, "dataset folder (hdes format)", cli=False)
+    mix_data: tuple[str, ...] = _opt((), "more dataset folders whose train splits join --data's in training "
+                                         "(validation stays on --data)", cli=False)
     out: str = _opt(None, "run folder to create", cli=False)
     model: str = _opt("hdesnet", "registered model (see `hdes models`)", cli=False)
     model_options: dict = _opt({}, "model options", cli=False)
@@ -123,7 +125,7 @@ class TrainConfig:
         data = dict(data)
         known_recipe = {f.name for f in fields(Recipe)}
         data["recipe"] = Recipe(**{k: v for k, v in data["recipe"].items() if k in known_recipe})
-        for key in ("resize", "crop"):
+        for key in ("resize", "crop", "mix_data"):
             if data.get(key) is not None:
                 data[key] = tuple(data[key])
         known = {f.name for f in fields(TrainConfig)}

@@ -17,7 +17,7 @@ from pathlib import Path
 import torch
 from torch import nn
 from torch.nn.parallel import DistributedDataParallel
-from torch.utils.data import DataLoader
+from torch.utils.data import ConcatDataset, DataLoader
 from tqdm import tqdm
 
 from ..data.composite import CompositeConfig, PhotoCompositor
@@ -83,11 +83,11 @@ def _loaders(config: TrainConfig, runtime: Runtime) -> tuple[DataLoader, Augment
     per_rank = config.recipe.batch_size // runtime.world
     geometry = dict(resize=config.resize, canonical_focal_ratio=config.canonical_focal_ratio)
     train_set = AugmentedDataset(
-        RGBDPersonDataset(config.data, "train"),
+        ConcatDataset([RGBDPersonDataset(root, "train") for root in (config.data, *config.mix_data)]),
         Transform(TransformConfig(config.hflip, crop=config.crop, color_jitter=config.color_jitter, **geometry),
                   _compositor(config)), config.seed)
     if len(train_set) < config.recipe.batch_size:
-        raise ValueError(f"{config.data}: {len(train_set)} training frames, fewer than --batch-size "
+        raise ValueError(f"{', '.join((config.data, *config.mix_data))}: {len(train_set)} training frames, fewer than --batch-size "
                          f"{config.recipe.batch_size}")
     sampler = EpochSampler(len(train_set), per_rank, seed=config.seed, rank=runtime.rank, world=runtime.world)
     common = dict(num_workers=config.workers, pin_memory=runtime.device.type == "cuda",
