@@ -218,12 +218,18 @@ def test_a_fresh_run_clears_the_logs_of_one_that_died_before_its_first_checkpoin
 
 
 def test_mixed_data_trains_on_every_train_split_and_validates_on_the_first(synth_set, tmp_path):
+    """...reading every set from its frame cache at the training size."""
+    from hdes.data.frame_cache import cache_folder
+
     other = tmp_path / "epfl"
     generate(SynthConfig(preset="epfl", frames=12, seed=2, width=96, height=72), other, progress=False)
     run = tmp_path / "run"
     assert main(["train", "--data", str(synth_set), "--mix-data", str(other), "--out", str(run),
                  "--width-mult", "0.25", "--epochs", "1", "--batch-size", "4", "--resize", "64x80",
-                 "--workers", "0", "--device", "cpu"]) == 0
+                 "--frame-cache", "--workers", "0", "--device", "cpu"]) == 0
+    assert all((cache_folder(root, (64, 80)) / "meta.json").is_file() for root in (synth_set, other))
+    with pytest.raises(ValueError, match="--frame-cache needs --resize"):
+        config(synth_set, run, frame_cache=True)
     from hdes.data.format import read_split
 
     train_frames = len(read_split(synth_set, "train")) + len(read_split(other, "train"))

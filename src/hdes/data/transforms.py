@@ -85,7 +85,7 @@ class Transform:
     def __call__(self, sample: dict, generator: torch.Generator | None = None) -> dict:
         c = self.config
         g = generator
-        if c.resize:
+        if c.resize and tuple(sample["image"].shape[-2:]) != tuple(c.resize):
             sample = resize(sample, c.resize)
         if c.crop:
             height, width = sample["image"].shape[-2:]

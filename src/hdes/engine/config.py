@@ -74,6 +74,8 @@ class TrainConfig:
     sync_bn: bool = _opt(False, "SyncBatchNorm across GPUs")
     resize: tuple[int, int] | None = _opt(None, "resize frames to HxW first (default: native size, as the paper)",
                                           size=True)
+    frame_cache: bool = _opt(False, "decode every frame once into memory-mapped arrays at --resize "
+                                    "(DATA/cache/HxW, rebuilt when the dataset changes) and train from them")
     crop: tuple[int, int] | None = _opt(None, "random HxW crop after resizing", size=True)
     hflip: bool = _opt(True, "random horizontal flips")
     color_jitter: float = _opt(0.0, "brightness/contrast/saturation jitter")
@@ -110,6 +112,8 @@ class TrainConfig:
                 raise ValueError(f"--{name.replace('_', '-')} {getattr(self, name)} must be a share in [0, 1]")
         if self.photo_negatives + self.photo_backgrounds > 1.0:
             raise ValueError("--photo-negatives plus --photo-backgrounds must be at most 1")
+        if self.frame_cache and self.resize is None:
+            raise ValueError("--frame-cache needs --resize HxW (the size the frames are cached at)")
         if self.canonical_focal_ratio is not None and not self.canonical_focal_ratio > 0:
             raise ValueError(f"--canonical-focal-ratio {self.canonical_focal_ratio} must be positive")
 

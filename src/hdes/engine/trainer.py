@@ -82,8 +82,10 @@ def _loaders(config: TrainConfig, runtime: Runtime) -> tuple[DataLoader, Augment
         raise ValueError(f"--batch-size {config.recipe.batch_size} must be a multiple of the {runtime.world} processes")
     per_rank = config.recipe.batch_size // runtime.world
     geometry = dict(resize=config.resize, canonical_focal_ratio=config.canonical_focal_ratio)
+    cache_size = config.resize if config.frame_cache else None
     train_set = AugmentedDataset(
-        ConcatDataset([RGBDPersonDataset(root, "train") for root in (config.data, *config.mix_data)]),
+        ConcatDataset([RGBDPersonDataset(root, "train", cache_size=cache_size)
+                       for root in (config.data, *config.mix_data)]),
         Transform(TransformConfig(config.hflip, crop=config.crop, color_jitter=config.color_jitter, **geometry),
                   _compositor(config)), config.seed)
     if len(train_set) < config.recipe.batch_size:
@@ -93,7 +95,8 @@ def _loaders(config: TrainConfig, runtime: Runtime) -> tuple[DataLoader, Augment
     common = dict(num_workers=config.workers, pin_memory=runtime.device.type == "cuda",
                   persistent_workers=False, generator=torch.Generator())
     train_loader = DataLoader(train_set, batch_size=per_rank, sampler=sampler, drop_last=True, **common)
-    val = RGBDPersonDataset(config.data, config.val_split, transform=Transform(TransformConfig(False, **geometry)))
+    val = RGBDPersonDataset(config.data, config.val_split, transform=Transform(TransformConfig(False, **geometry)),
+                            cache_size=cache_size)
     val_indices = list(range(runtime.rank, len(val), runtime.world))
     val_loader = DataLoader(torch.utils.data.Subset(val, val_indices), batch_size=per_rank, shuffle=False, **common)
     return train_loader, train_set, sampler, val_loader
