@@ -28,7 +28,7 @@ if [ -f $RUN/last.pt ]; then
 else
   $HDES train --model hdesnet --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-4} --batch-size 16 --lr ${LR:-5e-4} \
-    --resize 120x160 --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 \
+    --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 \
     --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --seed 0
 fi
