@@ -5,11 +5,12 @@
 - checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always (overwritten in
   place): a fresh machine continues with `hdes train --init` from it.
 - src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt, only if it
-  beats the committed weights by --metric without a lower People IoU on two sets: RUN's own
-  validation split, and a selection set of fresh CAD-60-like scenes at native resolution (seed
-  8000: not the model card's test seeds 9000+, so the test sets never choose the weights).
-  A run's own split alone is not enough: stage 2's randomised split preferred weights that were
-  worse on plain CAD-60-like scenes. Both are scored here, on the same frames, with `hdes eval`'s code.
+  beats the committed weights by --metric without a lower People IoU on three sets: RUN's own
+  validation split, and selection sets of 200 fresh CAD-60-like and EPFL-like scenes at native
+  resolution, one scene per frame (seeds 8000 and 8001: not the model card's test seeds 9000+,
+  so the test sets never choose the weights). A run's own split alone is not enough: stage 2's
+  randomised split preferred weights that were worse on plain CAD-60-like scenes. All are scored
+  here, on the same frames, with `hdes eval`'s code.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from hdes.engine.config import VAL_METRICS, TrainConfig
 from hdes.engine.evaluate import run_evaluation
 
 LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
-SELECTION = SynthConfig(preset="cad60", frames=100, seed=8000)
+SELECTION = {"cad60": SynthConfig(preset="cad60", frames=200, seed=8000, sequence_length=1),
+             "epfl": SynthConfig(preset="epfl", frames=200, seed=8001, sequence_length=1)}
 
 
 def score(weights: Path, data: str, split: str) -> dict:
@@ -47,9 +49,11 @@ def main() -> None:
     print(f"wrote {LATEST}")
     best = load_checkpoint(args.run / "best.pt")
     config = TrainConfig.from_dict(best["config"])
-    selection = Path("runs/selection-cad60")
-    generate(SELECTION, selection, workers=2)
-    sets = {f"{config.data} ({config.val_split})": (config.data, config.val_split), str(selection): (selection, "all")}
+    sets = {f"{config.data} ({config.val_split})": (config.data, config.val_split)}
+    for name, synth in SELECTION.items():
+        selection = Path(f"runs/selection-{name}-scenes")
+        generate(synth, selection, workers=2)
+        sets[str(selection)] = (selection, "all")
     higher = VAL_METRICS[args.metric]
     better = True
     with tempfile.TemporaryDirectory() as tmp:
@@ -66,7 +70,7 @@ def main() -> None:
         save_weights(default_model_path(), best)
         print(f"wrote {default_model_path()} (step {best.get('global_step')})")
     else:
-        print("the committed weights stay: the candidate does not beat them on both sets")
+        print("the committed weights stay: the candidate does not beat them on every set")
 
 
 if __name__ == "__main__":

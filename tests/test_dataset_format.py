@@ -94,3 +94,19 @@ def test_transform_pipeline_crop_and_jitter(tiny_dataset):
     assert out["image"].shape == (3, 32, 48) and out["labels"].shape == (32, 48)
     with pytest.raises(ValueError, match="larger than"):
         Transform(TransformConfig(crop=(100, 100)))(RGBDPersonDataset(tiny_dataset, split=None)[0])
+
+
+@pytest.mark.parametrize("suffix, tolerance", [(".png", 0), (".jpg", 40)])
+def test_pictures_are_written_as_their_suffix_says(tmp_path, suffix, tolerance):
+    from hdes.data.format import read_rgb, write_image
+
+    picture = np.zeros((40, 60, 3), np.uint8)
+    picture[:, 30:] = (200, 40, 90)
+    write_image(tmp_path / f"sheet{suffix}", picture)
+    assert (tmp_path / f"sheet{suffix}").read_bytes()[:3] == (b"\x89PN" if suffix == ".png" else b"\xff\xd8\xff")
+    assert np.abs(read_rgb(tmp_path / f"sheet{suffix}").astype(int) - picture).max() <= tolerance
+
+
+def test_data_show_writes_a_contact_sheet(tiny_dataset, tmp_path):
+    assert main(["data", "show", str(tiny_dataset), "--out", str(tmp_path / "sheet.jpg"), "--n", "2"]) == 0
+    assert (tmp_path / "sheet.jpg").stat().st_size > 1000

@@ -139,6 +139,16 @@ def write_png(path: Path, array: np.ndarray) -> None:
         Image.fromarray(array).save(tmp, format="PNG", compress_level=1)
 
 
+def write_image(path: Path, rgb: np.ndarray) -> None:
+    """Atomically write an (H, W, 3) uint8 picture: JPEG (quality 85) when `path` ends in .jpg or
+    .jpeg, else PNG."""
+    path = Path(path)
+    if path.suffix.lower() not in (".jpg", ".jpeg"):
+        return write_png(path, rgb)
+    with atomic_path(path, path.suffix) as tmp:
+        Image.fromarray(rgb).save(tmp, format="JPEG", quality=85)
+
+
 # -- reading ---------------------------------------------------------------------------------
 
 def read_png(path: Path) -> np.ndarray:

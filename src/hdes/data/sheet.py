@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from ..visualize import colorize_depth, grid, overlay_instances
-from .format import (MAX_DEPTH_M, atomic_path, frame_paths, read_depth_m, read_index, read_mask, read_meta, read_rgb,
-                     write_png)
+from .format import (MAX_DEPTH_M, frame_paths, read_depth_m, read_index, read_mask, read_meta, read_rgb,
+                     write_image)
 
 
 def contact_sheet(root: Path, n: int = 16, *, columns: int = 2, seed: int = 0) -> np.ndarray:
@@ -31,13 +31,5 @@ def contact_sheet(root: Path, n: int = 16, *, columns: int = 2, seed: int = 0) -
 
 def write_contact_sheet(root: Path, out: Path, n: int = 16, columns: int = 2) -> Path:
     """The sheet as PNG, or JPEG (quality 85) when `out` ends in .jpg or .jpeg."""
-    out = Path(out)
-    sheet = contact_sheet(root, n, columns=columns)
-    if out.suffix.lower() in (".jpg", ".jpeg"):
-        from PIL import Image
-
-        with atomic_path(out, out.suffix) as tmp:
-            Image.fromarray(sheet).save(tmp, format="JPEG", quality=85)
-    else:
-        write_png(out, sheet)
-    return out
+    write_image(out, contact_sheet(root, n, columns=columns))
+    return Path(out)
