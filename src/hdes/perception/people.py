@@ -37,6 +37,7 @@ class Person:
     time_to_contact_s: float | None = None  # distance_m / -radial_velocity_mps while approaching
     track_age_frames: int = 0
     foot_px: tuple[float, float] = (0.0, 0.0)  # lowest point of the mask (x, y), frame pixels; not in JSON
+    score: float = 1.0  # mean person probability over the person's pixels; not in JSON
 
     def to_dict(self) -> dict:
         """The JSON-lines record of this person (metres, degrees, seconds; rounded)."""
@@ -66,19 +67,41 @@ def intrinsics_for(width: int, height: int, *, intrinsics: tuple[float, float, f
     return Intrinsics(f, f, (width - 1) / 2, (height - 1) / 2)
 
 
-def split_instances(mask: np.ndarray, depth_m: np.ndarray, *, depth_jump_m: float = 0.4,
-                    min_pixels: int = 50) -> np.ndarray:
-    """(H, W) bool mask -> (H, W) int32 instance ids (1..N, largest first): connected components,
-    split further where neighbouring depths differ by more than depth_jump_m (more beyond 2.5 m:
-    depth_jump_m * depth / 2.5).
+@dataclass(frozen=True)
+class PeopleConfig:
+    """How a frame's person mask becomes people. Defaults measured on synthetic clips with the
+    shipped weights (benchmarks/tracking_fusion.py; docs/BENCHMARKS.md "Tracking and fused distances")."""
 
+    depth_jump_m: float = 0.4  # neighbours whose depths differ more (more beyond 2.5 m) are different people
+    min_pixels: int = 50  # frame pixels: smaller blobs are mask noise
+    # the longer side of a person's box in metres at its distance; shorter blobs not cut by the image
+    # border are dropped: 73 % of the false people of the weak shipped masks, 1 % of the true ones
+    min_extent_m: float = 0.5
+    # parts of one person that the mask or a depth jump broke apart (head, torso, legs) are joined when
+    # they overlap horizontally by join_min_overlap of the narrower part, lie at most join_gap of the image
+    # height apart, have mean depths within join_depth_ratio (legs blend with the floor: 15-20 % apart
+    # measured), and their joint box still fits one person (max_person_m long, max_person_width_m wide)
+    join_min_overlap: float = 0.25
+    join_gap: float = 0.1
+    join_depth_ratio: float = 0.25
+    max_person_m: float = 2.2
+    max_person_width_m: float = 1.0
+
+
+def split_instances(mask: np.ndarray, depth_m: np.ndarray, k: Intrinsics, config: PeopleConfig = PeopleConfig(),
+                    *, min_pixels: int | None = None) -> np.ndarray:
+    """(h, w) bool mask -> (h, w) int32 instance ids (1..N, largest first): connected components,
+    split further where neighbouring depths differ by more than config.depth_jump_m (more beyond
+    2.5 m: depth_jump_m * depth / 2.5), parts of one person joined again (`PeopleConfig`).
+
+    k: intrinsics at the mask's resolution; min_pixels (default config.min_pixels) counts mask pixels.
     Gaps of a few percent of the image height (a mask broken at the neck or the waist) are bridged
     first, so that one person stays one instance; only mask pixels get an id.
     """
     mask = mask.astype(bool)
     cut = np.zeros_like(mask)
     # the jump that separates two people grows with distance, like the depth error: depth_jump_m up to 2.5 m
-    jump = depth_jump_m * np.maximum(1.0, depth_m / 2.5)
+    jump = config.depth_jump_m * np.maximum(1.0, depth_m / 2.5)
     dy = np.abs(np.diff(depth_m, axis=0)) > np.minimum(jump[1:], jump[:-1])
     dx = np.abs(np.diff(depth_m, axis=1)) > np.minimum(jump[:, 1:], jump[:, :-1])
     cut[1:] |= dy
@@ -88,10 +111,11 @@ def split_instances(mask: np.ndarray, depth_m: np.ndarray, *, depth_jump_m: floa
     bridged = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
     count, labels = cv2.connectedComponents((bridged & ~cut).astype(np.uint8), connectivity=4)
     labels[~mask] = 0
-    labels = _join_stacked_parts(labels, count, depth_m, max_gap_rows=round(0.1 * h))
+    labels = _join_parts(labels, count, depth_m, k, config)
     sizes = np.bincount(labels.ravel(), minlength=count)
     sizes[0] = 0
-    order = [i for i in np.argsort(-sizes) if sizes[i] >= min_pixels][:254]  # ids stay below 255 (ignore)
+    smallest = config.min_pixels if min_pixels is None else min_pixels
+    order = [i for i in np.argsort(-sizes) if sizes[i] >= smallest][:254]  # ids stay below 255 (ignore)
     remap = np.zeros(count, np.int32)
     remap[order] = np.arange(1, len(order) + 1)
     instances = remap[labels]
@@ -105,53 +129,73 @@ def split_instances(mask: np.ndarray, depth_m: np.ndarray, *, depth_jump_m: floa
     return instances
 
 
-def _join_stacked_parts(labels: np.ndarray, count: int, depth_m: np.ndarray, *, max_gap_rows: int,
-                        max_depth_ratio: float = 0.15) -> np.ndarray:
-    """Join the parts of one person that the mask broke apart (head, torso, legs): components stacked
-    one above the other (horizontal overlap at least half the narrower), at most max_gap_rows apart,
-    at mean depths within max_depth_ratio. Returns labels with each part's id replaced by its group's."""
+def _join_parts(labels: np.ndarray, count: int, depth_m: np.ndarray, k: Intrinsics, config: PeopleConfig
+                ) -> np.ndarray:
+    """Join the parts of one person (`PeopleConfig`'s join rule), nearest pairs first, each join
+    checked against the joint part's box and mean depth. Returns labels with each part's id replaced
+    by its group's."""
     if count > 64:  # a noisy mask: leave it as it is
         return labels
-    boxes = find_objects(labels, max_label=count - 1)
+    slices = find_objects(labels, max_label=count - 1)
     valid = (labels > 0) & (depth_m > 0)
-    n = np.bincount(labels[valid], minlength=count)
-    mean_z = np.bincount(labels[valid], weights=depth_m[valid], minlength=count) / np.maximum(n, 1)
+    n = np.bincount(labels[valid], minlength=count).astype(np.float64)
+    depth_sum = np.bincount(labels[valid], weights=depth_m[valid], minlength=count)
+    boxes = np.zeros((count, 4))  # y0, y1, x0, x1 (exclusive) per group
+    for i, box in enumerate(slices, start=1):
+        if box is not None:
+            boxes[i] = box[0].start, box[0].stop, box[1].start, box[1].stop
     group = np.arange(count)
+    max_gap = config.join_gap * labels.shape[0]
 
     def root(i: int) -> int:
         while group[i] != i:
             i = group[i]
         return i
 
-    for a in range(1, count):
-        for b in range(a + 1, count):
-            box_a, box_b = boxes[a - 1], boxes[b - 1]
-            if box_a is None or box_b is None or not (n[a] and n[b]):
-                continue
-            overlap = min(box_a[1].stop, box_b[1].stop) - max(box_a[1].start, box_b[1].start)
-            narrower = min(box_a[1].stop - box_a[1].start, box_b[1].stop - box_b[1].start)
-            gap = max(box_a[0].start, box_b[0].start) - min(box_a[0].stop, box_b[0].stop)
-            if (overlap >= 0.5 * narrower and gap <= max_gap_rows
-                    and abs(mean_z[a] - mean_z[b]) <= max_depth_ratio * min(mean_z[a], mean_z[b])):
-                group[root(b)] = root(a)
+    def joinable(a: int, b: int) -> bool:
+        (ay0, ay1, ax0, ax1), (by0, by1, bx0, bx1) = boxes[a], boxes[b]
+        overlap = min(ax1, bx1) - max(ax0, bx0)
+        za, zb = depth_sum[a] / n[a], depth_sum[b] / n[b]
+        if (overlap < config.join_min_overlap * min(ax1 - ax0, bx1 - bx0)
+                or max(ay0, by0) - min(ay1, by1) > max_gap
+                or abs(za - zb) > config.join_depth_ratio * min(za, zb)):
+            return False
+        z = (depth_sum[a] + depth_sum[b]) / (n[a] + n[b])
+        tall = (max(ay1, by1) - min(ay0, by0)) * z / k.fy
+        wide = (max(ax1, bx1) - min(ax0, bx0)) * z / k.fx
+        return max(tall, wide) <= config.max_person_m and min(tall, wide) <= config.max_person_width_m
+
+    parts = [i for i in range(1, count) if slices[i - 1] is not None and n[i]]
+    gaps = sorted((max(boxes[a][0], boxes[b][0]) - min(boxes[a][1], boxes[b][1]), a, b)
+                  for j, a in enumerate(parts) for b in parts[j + 1:])
+    for _, a, b in gaps:
+        a, b = root(a), root(b)
+        if a != b and joinable(a, b):
+            group[b] = a
+            n[a] += n[b]
+            depth_sum[a] += depth_sum[b]
+            boxes[a] = (min(boxes[a][0], boxes[b][0]), max(boxes[a][1], boxes[b][1]),
+                        min(boxes[a][2], boxes[b][2]), max(boxes[a][3], boxes[b][3]))
     return np.array([root(i) for i in range(count)], np.int32)[labels]
 
 
 def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrinsics, *,
-                frame_hw: tuple[int, int] | None = None, warn_distance_m: float | None = None,
-                depth_jump_m: float = 0.4, min_pixels: int = 50) -> tuple[list[Person], np.ndarray]:
+                person_prob: np.ndarray | None = None, frame_hw: tuple[int, int] | None = None,
+                warn_distance_m: float | None = None, config: PeopleConfig = PeopleConfig()
+                ) -> tuple[list[Person], np.ndarray]:
     """People in one frame, nearest first (ids 1..N), and the (h, w) instance map with those ids.
 
-    depth_m (h, w) metres (0 = unknown) and person_mask (h, w) bool, at any resolution (the model's);
-    intrinsics and frame_hw (default (h, w)) are the frame's: boxes, pixels and foot points come back
-    in frame pixels. min_pixels counts frame pixels. All people are measured in one labelled pass.
+    depth_m (h, w) metres (0 = unknown), person_mask (h, w) bool and person_prob (h, w) in [0, 1]
+    (each person's score is its mean; 1 without it), at any resolution (the model's); intrinsics
+    and frame_hw (default (h, w)) are the frame's: boxes, pixels and foot points come back in frame
+    pixels. All people are measured in one labelled pass; `PeopleConfig` says what is a person.
     """
     h, w = depth_m.shape
     frame_h, frame_w = frame_hw or (h, w)
     sy, sx = frame_h / h, frame_w / w
     k = intrinsics.scaled(1 / sx, 1 / sy)
-    instances = split_instances(person_mask, depth_m, depth_jump_m=depth_jump_m,
-                                min_pixels=max(1, round(min_pixels / (sx * sy))))
+    instances = split_instances(person_mask, depth_m, k, config,
+                                min_pixels=max(1, round(config.min_pixels / (sx * sy))))
     count = int(instances.max())
     if count == 0:
         return [], instances
@@ -164,6 +208,8 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
     area = np.bincount(labels, minlength=count + 1)
     sums = [np.bincount(lab, weights=v, minlength=count + 1) for v in
             ((cols - k.cx) * z / k.fx, (rows - k.cy) * z / k.fy, z)]
+    score = (np.bincount(labels, weights=person_prob.ravel(), minlength=count + 1) / np.maximum(area, 1)
+             if person_prob is not None else np.ones(count + 1))
     z_sorted = z[np.lexsort((z, lab))]  # grouped by label, ascending depth within each
     starts = np.concatenate([[0], np.cumsum(n)[:-1]])
 
@@ -179,6 +225,10 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
             continue
         centroid = tuple(float(total[i] / n[i]) for total in sums)
         distance, nearest = quantile(i, 0.5), quantile(i, 0.05)
+        extent_m = max((box[0].stop - box[0].start) * distance / k.fy, (box[1].stop - box[1].start) * distance / k.fx)
+        cut = box[0].start == 0 or box[1].start == 0 or box[0].stop == h or box[1].stop == w
+        if extent_m < config.min_extent_m and not cut:
+            continue
         bottom = instances[box[0].stop - 1, box[1]] == i
         foot_col = box[1].start + float(np.flatnonzero(bottom).mean())
         measured.append((i, dict(
@@ -187,7 +237,7 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
             bbox=(int(round(box[1].start * sx)), int(round(box[0].start * sy)), int(round(box[1].stop * sx)),
                   int(round(box[0].stop * sy))),
             pixels=int(round(area[i] * sx * sy)), foot_px=((foot_col + 0.5) * sx - 0.5, box[0].stop * sy - 0.5),
-            too_close=warn_distance_m is not None and nearest < warn_distance_m)))
+            score=float(score[i]), too_close=warn_distance_m is not None and nearest < warn_distance_m)))
     measured.sort(key=lambda item: item[1]["distance_m"])
     remap = np.zeros(count + 1, np.int32)
     people = []
@@ -204,6 +254,6 @@ def detect_people(predictor, rgb: np.ndarray, *, intrinsics: tuple[float, float,
     distances only; `hdes.perception.Perception` adds geometry, fusion and tracking over frames)."""
     camera_k = intrinsics_for(rgb.shape[1], rgb.shape[0], intrinsics=intrinsics, hfov_deg=hfov_deg, camera=camera)
     prediction = predictor.predict(rgb, intrinsics=camera_k)
-    people, _ = find_people(prediction.depth_m, prediction.person_mask, camera_k, frame_hw=prediction.frame_hw,
-                            warn_distance_m=warn_distance_m)
+    people, _ = find_people(prediction.depth_m, prediction.person_mask, camera_k, person_prob=prediction.person_prob,
+                            frame_hw=prediction.frame_hw, warn_distance_m=warn_distance_m)
     return people

@@ -17,7 +17,7 @@ from ..cameras import DEFAULT_CAMERA
 from ..deploy.processing import Prediction
 from .geometry import (SOURCE_REL_SIGMA, GroundPlane, fit_ground_plane, foot_distance, fuse_distances,
                        height_prior_distance)
-from .people import Person, find_people, intrinsics_for
+from .people import PeopleConfig, Person, find_people, intrinsics_for
 from .tracking import PersonTracker, TrackerConfig
 
 
@@ -30,6 +30,7 @@ class PerceptionConfig:
     camera_pitch_deg: float | None = None  # mounting tilt, down positive; fitted from the depth when None
     warn_distance_m: float | None = None  # flag people nearer than this ...
     warn_ttc_s: float | None = None  # ... or about to be (time to contact below this)
+    people: PeopleConfig = PeopleConfig()  # what in the person mask is a person
     track: bool = True
     tracker: TrackerConfig = TrackerConfig()
     refit_every: int = 10  # frames between floor-plane fits (the camera is assumed mounted)
@@ -69,13 +70,15 @@ class Perception:
         prediction = self.predictor.predict(rgb, intrinsics=self.intrinsics)
         start = time.perf_counter()
         people, instances = find_people(prediction.depth_m, prediction.person_mask, self.intrinsics,
-                                        frame_hw=prediction.frame_hw)
+                                        person_prob=prediction.person_prob, frame_hw=prediction.frame_hw,
+                                        config=c.people)
         self._update_plane(prediction)
         fused = [self._fuse(person, prediction) for person in people]
         people = [person for person, _ in fused]
         tracked = time.perf_counter()
         if self.tracker is not None:
             people = self.tracker.update(people, timestamp_s, [sigma for _, sigma in fused])
+            people, instances = _renumbered(people, instances)
         people = [replace(p, too_close=self._too_close(p)) for p in people]
         done = time.perf_counter()
         self._frames += 1
@@ -128,3 +131,12 @@ class Perception:
         soon = (c.warn_ttc_s is not None and person.time_to_contact_s is not None
                 and person.time_to_contact_s < c.warn_ttc_s)
         return bool(near or soon)
+
+
+def _renumbered(people: list[Person], instances: np.ndarray) -> tuple[list[Person], np.ndarray]:
+    """The people reported (a subset of the frame's, nearest first) as ids 1..N, and the instance map
+    with those ids (0 where a person was not reported)."""
+    remap = np.zeros(int(instances.max()) + 1, np.int32)
+    for new_id, person in enumerate(people, start=1):
+        remap[person.id] = new_id
+    return [replace(p, id=i) for i, p in enumerate(people, start=1)], remap[instances]

@@ -14,7 +14,19 @@ from .people import Person
 
 @dataclass(frozen=True)
 class TrackerConfig:
-    max_missed_frames: int = 10  # a track not seen for more frames is dropped
+    """How detections become tracks. Defaults measured on synthetic clips with the shipped weights
+    (benchmarks/tracking_fusion.py; docs/BENCHMARKS.md "Tracking and fused distances")."""
+
+    max_missed_frames: int = 10  # a confirmed track not seen for more frames is dropped
+    # a track is reported from its min_hits-th matched frame on (in a stream's first min_hits frames at
+    # once), and a track not yet confirmed is dropped at its first miss (SORT's min_hits): fragments and
+    # flickering false people of a weak mask rarely last 3 frames in a row, people do (0.2 s at 10
+    # frames/s before a new person is reported)
+    min_hits: int = 3
+    # only detections scoring at least this (mean person probability) start a track; weaker ones may
+    # continue one (ByteTrack's second association): 0.75 keeps 93 % of the true people and 23 % of
+    # the false ones as track starters with the shipped weights
+    new_track_score: float = 0.75
     gate_m: float = 1.0  # a detection farther than this from a track's prediction (plus max_speed_mps
     max_speed_mps: float = 2.5  # times the time since it was last seen) cannot continue it ...
     min_iou: float = 0.3  # ... unless their boxes overlap at least this much
@@ -75,6 +87,10 @@ class PersonTracker:
 
         tracker = PersonTracker()
         people = tracker.update(people, timestamp_s, sigmas_m)   # once per frame, in time order
+
+    Each frame, the tracks' predicted positions are matched first to the detections that may start a
+    track (score >= new_track_score), then the tracks left over to the weaker detections; detections of
+    tracks not yet confirmed (min_hits) are not reported.
     """
 
     def __init__(self, config: TrackerConfig = TrackerConfig()):
@@ -82,39 +98,48 @@ class PersonTracker:
         self.tracks: list[_Track] = []
         self._next_id = 1
         self._last_s: float | None = None
+        self._frames = 0
 
     def update(self, people: list[Person], timestamp_s: float, sigmas_m: list[float] | None = None) -> list[Person]:
         """people: this frame's detections (centroid_m at the fused distance); sigmas_m: each one's
-        distance standard deviation (m). Returns them with the track fields filled."""
+        distance standard deviation (m). Returns the people of confirmed tracks, with the track fields
+        filled, in the order given."""
         c = self.config
         dt = 0.0 if self._last_s is None else max(0.0, timestamp_s - self._last_s)
         self._last_s = timestamp_s
+        self._frames += 1
         for track in self.tracks:
             track.predict(dt, c.accel_mps2)
         sigmas = sigmas_m if sigmas_m is not None else [0.1 * p.distance_m for p in people]
         positions = np.array([p.centroid_m for p in people], np.float64).reshape(-1, 3)
         noises = [self._noise(pos, sigma) for pos, sigma in zip(positions, sigmas)]
-        matches = self._assign(people, positions, timestamp_s)
-        out: list[Person | None] = [None] * len(people)
-        matched_tracks = set()
+        strong = [d for d, p in enumerate(people) if p.score >= c.new_track_score]
+        weak = [d for d, p in enumerate(people) if p.score < c.new_track_score]
+        matches = self._assign(list(range(len(self.tracks))), strong, people, positions, timestamp_s)
+        left = [t for t in range(len(self.tracks)) if t not in {t for t, _ in matches}]
+        matches += self._assign(left, weak, people, positions, timestamp_s)
+        track_of: dict[int, _Track] = {}
         for t, d in matches:
             track = self.tracks[t]
             track.correct(positions[d], noises[d])
             track.box, track.seen_s, track.missed = np.asarray(people[d].bbox, np.float64), timestamp_s, 0
             track.age += 1
-            matched_tracks.add(t)
-            out[d] = self._report(people[d], track)
+            track_of[d] = track
+        matched = {t for t, _ in matches}
         for t, track in enumerate(self.tracks):
-            if t not in matched_tracks:
+            if t not in matched:
                 track.missed += 1
-        self.tracks = [t for t in self.tracks if t.missed <= c.max_missed_frames]
-        for d, person in enumerate(people):
-            if out[d] is None:
-                track = _Track(self._next_id, positions[d], noises[d], person.bbox, timestamp_s)
+        self.tracks = [t for t in self.tracks
+                       if t.missed <= (c.max_missed_frames if t.age >= c.min_hits else 0)]
+        for d in strong:
+            if d not in track_of:
+                track = _Track(self._next_id, positions[d], noises[d], people[d].bbox, timestamp_s)
                 self._next_id += 1
                 self.tracks.append(track)
-                out[d] = self._report(person, track)
-        return out  # type: ignore[return-value]
+                track_of[d] = track
+        starting = self._frames <= c.min_hits
+        return [self._report(person, track_of[d]) for d, person in enumerate(people)
+                if d in track_of and (track_of[d].age >= c.min_hits or starting)]
 
     def _noise(self, position: np.ndarray, sigma_m: float) -> np.ndarray:
         """Variances (m^2) of a measured position: the depth error scales x and y with z."""
@@ -123,19 +148,22 @@ class PersonTracker:
         return np.array([(lateral + abs(position[0] / z) * sigma_m) ** 2,
                          (lateral + abs(position[1] / z) * sigma_m) ** 2, sigma_m**2])
 
-    def _assign(self, people: list[Person], positions: np.ndarray, timestamp_s: float) -> list[tuple[int, int]]:
-        if not self.tracks or not people:
+    def _assign(self, tracks: list[int], detections: list[int], people: list[Person], positions: np.ndarray,
+                timestamp_s: float) -> list[tuple[int, int]]:
+        """Hungarian matching of self.tracks[tracks] to people[detections] on box IoU and 3D distance
+        from each track's prediction, gated; returns (track index, detection index) pairs."""
+        if not tracks or not detections:
             return []
         c = self.config
-        predicted = np.array([t.state[:3] for t in self.tracks])
-        distance = np.linalg.norm(predicted[:, None] - positions[None], axis=-1)
-        iou = box_iou(np.array([t.box for t in self.tracks]), np.array([p.bbox for p in people], np.float64))
-        gate = c.gate_m + c.max_speed_mps * np.array([timestamp_s - t.seen_s for t in self.tracks])[:, None]
+        chosen = [self.tracks[t] for t in tracks]
+        predicted = np.array([t.state[:3] for t in chosen])
+        distance = np.linalg.norm(predicted[:, None] - positions[detections][None], axis=-1)
+        iou = box_iou(np.array([t.box for t in chosen]), np.array([people[d].bbox for d in detections], np.float64))
+        gate = c.gate_m + c.max_speed_mps * np.array([timestamp_s - t.seen_s for t in chosen])[:, None]
         allowed = (distance < gate) | (iou >= c.min_iou)
-        cost = (1 - iou) + np.minimum(distance / gate, 2.0)
-        cost = np.where(allowed, cost, 1e6)
+        cost = np.where(allowed, (1 - iou) + np.minimum(distance / gate, 2.0), 1e6)
         rows, cols = linear_sum_assignment(cost)
-        return [(int(r), int(k)) for r, k in zip(rows, cols) if allowed[r, k]]
+        return [(tracks[r], detections[k]) for r, k in zip(rows, cols) if allowed[r, k]]
 
     def _report(self, person: Person, track: _Track) -> Person:
         """The person with its track's smoothed distance (the filtered depth), velocity and age."""
