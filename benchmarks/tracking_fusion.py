@@ -6,9 +6,10 @@ robust sigmas are what `hdes.perception.geometry.SOURCE_REL_SIGMA` records.
     python benchmarks/tracking_fusion.py [--clips 20] [--frames 20] [--json docs/tracking_fusion.json]
 
 Clips: the demo clip (`hdes demo`: approach scenario, seed 3, 60 frames) and --clips fresh
-CAD-60-like clips (random scenario, seeds 9100+, never used for training), each run through
-`hdes run` (JSON lines only) with the camera's intrinsics and height known (as a robot knows its
-mounting); the pitch is fitted from the predicted depth.
+CAD-60-like clips (random scenario, seeds --first-seed onwards, never used for training), each run
+through `hdes run` (JSON lines only) with the camera's intrinsics and mounting (height and pitch)
+known, as a robot knows them. `--first-seed 9200 --no-demo` gives the calibration clips whose
+"rel_sigma" is `hdes.perception.geometry.SOURCE_REL_SIGMA`; the reported clips start at 9100.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ def score_clip(config: SynthConfig, predictor: Predictor, folder: Path, workers:
     generate(config, folder / "clip", workers=workers, progress=False)
     truth = read_index(folder / "clip")
     perception = PerceptionConfig(intrinsics=truth[0].intrinsics.as_tuple(),
-                                  camera_height_m=truth[0].extra["camera_height_m"])
+                                  camera_height_m=truth[0].extra["camera_height_m"],
+                                  camera_pitch_deg=truth[0].extra["camera_pitch_deg"])
     run(str(write_clip_video(folder / "clip", folder / "clip.mp4")), predictor,
         RunConfig(out=folder / "run", perception=perception, draw=False))
     records = [json.loads(line) for line in (folder / "run" / "people.jsonl").read_text().splitlines()]
@@ -47,15 +49,18 @@ def main() -> None:
     parser.add_argument("--model", help="default: the shipped weights")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--workers", type=int, default=2, help="rendering processes")
+    parser.add_argument("--first-seed", type=int, default=9100, help="seed of the first fresh clip")
+    parser.add_argument("--no-demo", action="store_true", help="fresh clips only")
+    parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     predictor = Predictor(args.model, threads=args.threads)
-    sets = {"demo clip (approach, 60 frames)": [
-        SynthConfig(preset="cad60", frames=60, seed=3, sequence_length=60, scenario="approach")],
-        f"{args.clips} fresh CAD-60-like clips ({args.frames} frames each)": [
-        SynthConfig(preset="cad60", frames=args.frames, seed=9100 + i, sequence_length=args.frames)
-        for i in range(args.clips)]}
-    results = {"cpu": cpu_name(), "model": args.model or "shipped", "sets": {}}
+    sets = {} if args.no_demo else {"demo clip (approach, 60 frames)": [
+        SynthConfig(preset="cad60", frames=60, seed=3, sequence_length=60, scenario="approach")]}
+    sets[f"{args.clips} fresh CAD-60-like clips ({args.frames} frames each, seeds {args.first_seed}+)"] = [
+        SynthConfig(preset="cad60", frames=args.frames, seed=args.first_seed + i, sequence_length=args.frames)
+        for i in range(args.clips)]
+    results = {"cpu": cpu_name(), "model": args.model or "shipped", "note": args.note, "sets": {}}
     everything = PeopleScore()
     with tempfile.TemporaryDirectory() as tmp:
         for name, configs in sets.items():

@@ -18,11 +18,11 @@ from ..data.format import Intrinsics
 PERSON_HEIGHT_M = 1.70
 
 #: Relative error (1.4826 * median absolute deviation of (estimate - truth) / truth) of each distance
-#: source, measured by benchmarks/tracking_fusion.py (its "rel_sigma"): shipped weights, the demo
-#: clip (113 person-frames; 83 network, 60 ground-plane, 60 height-prior estimates), camera height
-#: known; docs/tracking_fusion.json, docs/BENCHMARKS.md "Tracking and fused distances". The figures
-#: belong to the shipped weights' masks and depth: rerun the script after training new ones.
-SOURCE_REL_SIGMA = {"network": 0.109, "ground_plane": 0.138, "height_prior": 0.215}
+#: source, measured as benchmarks/tracking_fusion.py's "rel_sigma" on 20 calibration clips
+#: (`--clips 20 --first-seed 9200 --no-demo`: CAD-60-like, mounting known; not the clips it reports):
+#: shipped weights, people as PeopleConfig/TrackerConfig's defaults. The figures belong to the shipped
+#: weights' masks and depth: rerun the script after training new ones.
+SOURCE_REL_SIGMA = {"network": 0.114, "ground_plane": 0.054, "height_prior": 0.204}
 
 
 @dataclass(frozen=True)
