@@ -1,10 +1,12 @@
 """Publish a training run's weights into the repository, as every sitting must before it ends.
 
-    python scripts/publish_weights.py runs/v2-hdesnet [--metric person_distance_rel]
+    python scripts/publish_weights.py runs/v3-hdesnet [--metric person_distance_rel] [--candidate best]
 
 - checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always (overwritten in
   place): a fresh machine continues with `hdes train --init` from it.
-- src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt, only if it
+- src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt (or
+  RUN/last.pt with --candidate last: a short, noisy validation split can pick a mid-schedule
+  step as best while the annealed last step is better on the selection sets), only if it
   beats the committed weights by --metric without a lower People IoU on three sets: RUN's own
   validation split, and selection sets of 200 fresh CAD-60-like and EPFL-like scenes at native
   resolution, one scene per frame (seeds 8000 and 8001: not the model card's test seeds 9000+,
@@ -44,11 +46,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
     parser.add_argument("--metric", default="person_distance_rel", choices=list(VAL_METRICS))
+    parser.add_argument("--candidate", default="best", choices=("best", "last"), help="RUN/best.pt or RUN/last.pt")
     args = parser.parse_args()
     save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
     print(f"wrote {LATEST}")
-    best = load_checkpoint(args.run / "best.pt")
-    config = TrainConfig.from_dict(best["config"])
+    chosen = load_checkpoint(args.run / f"{args.candidate}.pt")
+    config = TrainConfig.from_dict(chosen["config"])
     sets = {f"{config.data} ({config.val_split})": (config.data, config.val_split)}
     for name, synth in SELECTION.items():
         selection = Path(f"runs/selection-{name}-scenes")
@@ -58,7 +61,7 @@ def main() -> None:
     better = True
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"
-        save_weights(candidate, best)  # fp16, scored as it would ship
+        save_weights(candidate, chosen)  # fp16, scored as it would ship
         for label, (data, split) in sets.items():
             new, old = score(candidate, data, split), score(default_model_path(), data, split)
             wins = (new[args.metric] > old[args.metric]) if higher else (new[args.metric] < old[args.metric])
@@ -67,8 +70,8 @@ def main() -> None:
                 print(f"{name}: {args.metric} {results[args.metric]:.4f}, People IoU {results['people_iou']:.4f}, "
                       f"RMSE {results['rmse']:.4f} m on {label}")
     if better:
-        save_weights(default_model_path(), best)
-        print(f"wrote {default_model_path()} (step {best.get('global_step')})")
+        save_weights(default_model_path(), chosen)
+        print(f"wrote {default_model_path()} (step {chosen.get('global_step')})")
     else:
         print("the committed weights stay: the candidate does not beat them on every set")
 
