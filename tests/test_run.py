@@ -10,7 +10,7 @@ from hdes.cli import main
 from hdes.data.format import frame_paths, read_index, read_rgb
 from hdes.data.synth.generator import FrameRenderer, SynthConfig, generate
 from hdes.deploy.predictor import Predictor
-from hdes.perception.demo import demo
+from hdes.perception.demo import approach_warnings, demo
 from hdes.perception.people import Person, find_people, intrinsics_for
 
 OPTIONAL_FLOAT = (float, int, type(None))
@@ -180,6 +180,9 @@ def test_demo_distances_match_ground_truth(demo_run):
     assert walker_tracks  # someone was tracked over half the clip
     approaching = [p for r in records for p in r["people"] if p["too_close"] and p["time_to_contact_s"]]
     assert approaching and all(p["radial_velocity_mps"] < 0 for p in approaching)
+    warnings = approach_warnings(out / "people.jsonl")  # what `hdes demo` prints
+    assert any("WARNING person #" in line and "approaching at" in line and "contact in" in line
+               for line in warnings)
 
 
 def test_demo_outputs_are_readable(demo_run):

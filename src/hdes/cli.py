@@ -274,11 +274,13 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from .perception.demo import demo
+    from .perception.demo import approach_warnings, demo
 
     summary, score = demo(args.out, frames=args.frames, model=args.model, backend=args.backend)
     print(f"demo: {summary.frames} frames, {summary.fps:.1f} FPS end to end (model + people "
           f"{summary.model_fps:.1f} FPS) on this machine")
+    for line in approach_warnings(Path(args.out) / "people.jsonl"):
+        print(line)
     result = score.summary()
     if score.matched:
         errors = result["median_abs_rel"]

@@ -45,6 +45,29 @@ def contact_sheet_from_video(video: Path, out: Path, count: int = 6) -> Path:
     return out
 
 
+def approach_warnings(people_jsonl: Path) -> list[str]:
+    """One line each time a track's warning comes on in `hdes run`'s people.jsonl: who, where, how
+    fast and how soon (time to contact) when approaching, else how near."""
+    lines, warned = [], set()
+    for line in Path(people_jsonl).read_text().splitlines():
+        record = json.loads(line)
+        for person in record["people"]:
+            key = person["track_id"] if person["track_id"] is not None else (record["frame"], person["id"])
+            if not person["too_close"]:
+                warned.discard(key)
+                continue
+            if key in warned:
+                continue
+            warned.add(key)
+            who = f"person #{person['track_id']}" if person["track_id"] is not None else f"person {person['id']}"
+            what = (f"approaching at {-person['radial_velocity_mps']:.1f} m/s, contact in "
+                    f"{person['time_to_contact_s']:.1f} s" if person["time_to_contact_s"] is not None
+                    else f"nearest point {person['nearest_m']:.2f} m")
+            lines.append(f"frame {record['frame']} ({record['timestamp_s']:.1f} s): WARNING {who} at "
+                         f"{person['distance_m']:.2f} m, {what}")
+    return lines
+
+
 def demo(out: Path = Path("demo_out"), *, frames: int = 60, seed: int = 3, model: str | None = None,
          backend: str | None = None, warn_distance_m: float = 2.0, warn_ttc_s: float = 3.0
          ) -> tuple[RunSummary, PeopleScore]:
