@@ -19,7 +19,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from hdes.data.format import read_index
+from hdes.data.format import atomic_path, read_index
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.data.synth.presets import get_preset
 from hdes.deploy.benchmark import cpu_name
@@ -65,16 +65,22 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for name, configs in sets.items():
             score = PeopleScore()
-            for config in configs:
+            for done, config in enumerate(configs, start=1):
                 score.add(score_clip(config, predictor, Path(tmp) / f"{config.scenario}-{config.seed}", args.workers))
+                # after every clip: a run stopped early keeps the clips scored so far
+                results["sets"][name] = {"clips_scored": f"{done} of {len(configs)}", **score.summary()}
+                print(json.dumps({name: results["sets"][name]}), flush=True)
+                _write(args.json, results)
             everything.add(score)
-            results["sets"][name] = score.summary()
-            print(json.dumps({name: results["sets"][name]}), flush=True)
     results["all"] = everything.summary()
     print(json.dumps({"all": results["all"]}), flush=True)
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=2) + "\n")
+    _write(args.json, results)
 
+
+def _write(path: Path | None, results: dict) -> None:
+    if path is not None:
+        with atomic_path(path) as tmp:
+            tmp.write_text(json.dumps(results, indent=2) + "\n")
 
 if __name__ == "__main__":
     main()
