@@ -18,10 +18,10 @@ from ..data.format import Intrinsics
 PERSON_HEIGHT_M = 1.70
 
 #: Relative error (1.4826 * median absolute deviation of (estimate - truth) / truth) of each distance
-#: source, measured as benchmarks/tracking_fusion.py's "rel_sigma" on 20 calibration clips
-#: (`--clips 20 --first-seed 9200 --no-demo`: CAD-60-like, mounting known; not the clips it reports):
-#: shipped weights, people as PeopleConfig/TrackerConfig's defaults. The figures belong to the shipped
-#: weights' masks and depth: rerun the script after training new ones.
+#: source (benchmarks/tracking_fusion.py's "rel_sigma"), measured on 20 calibration clips (CAD-60-like,
+#: seeds 9200-9219, mounting known; not the clips docs/BENCHMARKS.md reports) with the shipped weights
+#: and PeopleConfig's defaults. They belong to those weights' masks and depth: after training new ones,
+#: re-measure with `benchmarks/tracking_fusion.py --clips 20 --first-seed 9200 --no-demo`.
 SOURCE_REL_SIGMA = {"network": 0.114, "ground_plane": 0.054, "height_prior": 0.204}
 
 
@@ -108,7 +108,7 @@ def fit_ground_plane(depth_m: np.ndarray, k: Intrinsics, *, exclude: np.ndarray 
     inliers = points[best]
     for _ in range(3):  # least squares on the inliers, then again on those that fit it well
         centre = inliers.mean(axis=0)
-        normal = np.linalg.svd(inliers - centre)[2][-1]
+        normal = np.linalg.eigh(np.cov((inliers - centre).T))[1][:, 0]  # least-variance axis (3 x 3, not a full SVD)
         normal = normal * (1 if normal[1] > 0 else -1)
         residual = np.abs((inliers - centre) @ normal)
         inliers = inliers[residual <= max(0.005, 2.5 * 1.4826 * float(np.median(residual)))]
