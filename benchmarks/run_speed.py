@@ -6,9 +6,11 @@ median time of each pipeline stage.
 Cases: 240x320 frames with JSON lines only, 480x640 frames with JSON lines only, and 240x320
 frames with the annotated video and JSON lines. The clip is synthetic (cad60, approach scenario)
 written as MP4; the 480x640 clip is the same frames upscaled. The shipped weights are exported per
-backend and run at their own input size (the Predictor resizes). "Network only" is the median
-time of the backend's forward pass on a preprocessed frame, measured before and after each case
-(their mean), so that both rates see the same machine load.
+backend and run at their own input size (the Predictor resizes). "Network only" is the rate of the
+backend's forward pass on a preprocessed frame (runs / their total time, like the end-to-end rate:
+on a loaded machine a median would hide the slow runs that the end-to-end rate pays for), measured
+before and after each case (their mean), so that both rates see the same machine load. Each case
+also records the median and the mean time of every stage (`hdes run --profile`).
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ CASES = (("240x320", "JSON lines", False), ("480x640", "JSON lines", False), ("2
 
 
 def network_fps(predictor: Predictor, frame_hw: tuple[int, int], repeats: int = 50) -> float:
-    """Frames per second of the backend's forward pass alone (median of `repeats`, after 5 warm-up runs)."""
+    """Frames per second of the backend's forward pass alone (`repeats` runs / their total time,
+    after 5 warm-up runs)."""
     x = preprocess(np.zeros((1, *frame_hw, 3), np.uint8), predictor.input_hw)
     times = []
     for i in range(repeats + 5):
@@ -43,7 +46,7 @@ def network_fps(predictor: Predictor, frame_hw: tuple[int, int], repeats: int = 
         predictor.backend.run(x)
         if i >= 5:
             times.append(time.perf_counter() - start)
-    return 1 / float(np.median(times))
+    return len(times) / float(np.sum(times))
 
 
 def upscaled(video: Path, out: Path, size: tuple[int, int]) -> Path:
@@ -60,12 +63,13 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=100)
     parser.add_argument("--backends", default="openvino", help=f"comma separated: {', '.join(BACKEND_SPECS)}")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     config = load_checkpoint(default_model_path())["config"]
     size = tuple(config["resize"]) if config.get("resize") else (240, 320)
     results = {"cpu": cpu_name(), "threads": args.threads, "model_input": f"{size[0]}x{size[1]}",
-               "frames": args.frames, "runs": []}
+               "frames": args.frames, "note": args.note, "runs": []}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         generate(SynthConfig(preset="cad60", frames=args.frames, seed=8000, sequence_length=args.frames,
@@ -90,7 +94,9 @@ def main() -> None:
                 row = {"backend": spec, "frames": label, "output": output, "end_to_end_fps": round(summary.fps, 1),
                        "network_only_fps": round(network, 1), "kept": round(summary.fps / network, 3),
                        "frames_processed": summary.frames,
-                       "stages_ms": {stage: round(ms, 3) for stage, ms in summary.profile().items()}}
+                       "stages_ms": {stage: round(ms, 3) for stage, ms in summary.profile().items()},
+                       "stages_mean_ms": {stage: round(float(np.mean(summary.stage_ms[stage])), 3)
+                                          for stage in summary.profile()}}
                 results["runs"].append(row)
                 print(json.dumps(row), flush=True)
     if args.json:
