@@ -38,9 +38,10 @@ import numpy as np
 from PIL import Image
 from tqdm import tqdm
 
-from hdes.data.format import atomic_path  # hdes.data first: importing hdes.Predictor first hits an import cycle
+from hdes.data.format import write_image, write_text  # hdes.data first: importing hdes.Predictor first hits an import cycle
 from hdes.data.real_photos import load_photos, video_path
 from hdes import Predictor
+from hdes.models.summary import parse_size
 from hdes.visualize import grid
 
 #: the issue's targets for the shipped weights
@@ -67,6 +68,7 @@ class FrameScore:
     pred_near_px: int  # predicted person pixels within near_px of the foreground
     moving_hit_px: int  # foreground pixels predicted person
     image_px: int
+    moving_heights_px: tuple[int, ...] = ()  # height of each moving blob, frame pixels
 
     @property
     def precision(self) -> float:
@@ -99,9 +101,10 @@ def clean_foreground(raw: np.ndarray, cfg: ReferenceConfig) -> np.ndarray:
 def score_frame(index: int, pred: np.ndarray, moving: np.ndarray, near_px: int) -> FrameScore:
     size = 2 * near_px + 1
     near = cv2.dilate(moving.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))) > 0
+    _, _, stats, _ = cv2.connectedComponentsWithStats(moving.astype(np.uint8), connectivity=8)
     return FrameScore(frame=index, pred_px=int(pred.sum()), moving_px=int(moving.sum()),
                       pred_near_px=int((pred & near).sum()), moving_hit_px=int((pred & moving).sum()),
-                      image_px=int(pred.size))
+                      image_px=int(pred.size), moving_heights_px=tuple(stats[1:, cv2.CC_STAT_HEIGHT].tolist()))
 
 
 def frame_count(video: Path) -> int:
@@ -148,12 +151,18 @@ def _median(values) -> float | None:
     return float(np.median(values)) if values else None
 
 
-def summarize_video(scores: list[FrameScore]) -> dict:
+def summarize_video(scores: list[FrameScore], frame_height_px: int, input_height_px: int) -> dict:
+    """Pooled and per-frame-median shares, precision and recall; the moving people's median height
+    in frame pixels and at the network's input (people smaller than any in training are missed)."""
     s = {k: sum(getattr(f, k) for f in scores) for k in ("pred_px", "moving_px", "pred_near_px", "moving_hit_px",
                                                           "image_px")}
     pred_share, moving_share = s["pred_px"] / s["image_px"], s["moving_px"] / s["image_px"]
+    heights = [h for f in scores for h in f.moving_heights_px]
+    height = float(np.median(heights)) if heights else None
     return {
         "frames": len(scores),
+        "moving_height_px": {"frame": height,
+                             "network_input": height * input_height_px / frame_height_px if height else None},
         "pooled": {"pred_share": pred_share, "moving_share": moving_share,
                    "share_ratio": pred_share / moving_share if moving_share else None,
                    "precision": s["pred_near_px"] / s["pred_px"] if s["pred_px"] else None,
@@ -219,8 +228,7 @@ def contact_sheet(samples: list, negatives: list, path: Path) -> None:
         photo_panels.append(canvas)
     labels = ["vtest: red = predicted person, green = MOG2 moving"] + [""] * (len(video_panels) - 1)
     rows = [video_panels] + ([photo_panels] if photo_panels else [])
-    with atomic_path(path, ".png") as tmp:
-        Image.fromarray(grid(rows, labels=labels)).save(tmp, format="PNG")
+    write_image(path, grid(rows, labels=labels))
 
 
 def main() -> None:
@@ -231,6 +239,9 @@ def main() -> None:
     parser.add_argument("--sheet", type=Path, default=None, help="write a contact sheet (PNG)")
     parser.add_argument("--photo-side", type=int, default=640, help="long side of the real photos, pixels")
     parser.add_argument("--threads", type=int, default=None, help="CPU threads for the model (default: the backend's)")
+    parser.add_argument("--input-hw", type=parse_size, default=None, metavar="HxW",
+                        help="run the network at this input size instead of its own (torch weights): does a "
+                             "larger input find the small people of vtest?")
     ref = ReferenceConfig()
     for name, default in asdict(ref).items():
         parser.add_argument(f"--{name.replace('_', '-')}", type=type(default), default=default)
@@ -245,16 +256,18 @@ def main() -> None:
     if args.model is not None and not args.model.is_file():
         sys.exit(f"error: {args.model}: no such model file")
     try:
-        predictor = Predictor(args.model, threads=args.threads)
+        predictor = Predictor(args.model, threads=args.threads, input_hw=args.input_hw)
     except (OSError, ValueError, RuntimeError, KeyError) as e:
         sys.exit(f"error: {args.model or 'shipped weights'}: cannot load the model ({e})")
 
     scores, samples = run_video(predictor, video, args.frames, cfg)
-    video_summary = summarize_video(scores)
+    video_summary = summarize_video(scores, frame_height_px=samples[0][0].shape[0],
+                                    input_height_px=predictor.input_hw[0])
     neg_shares, negatives = photo_shares(predictor, "test_negatives", args.photo_side)
     people_shares, _ = photo_shares(predictor, "test_people", args.photo_side)
     neg_summary, people_summary = share_stats(neg_shares), share_stats(people_shares)
-    result = {"model": str(args.model) if args.model else "shipped weights", "video": str(video),
+    result = {"model": str(args.model) if args.model else "shipped weights", "input_hw": predictor.input_hw,
+              "video": str(video),
               "reference": asdict(cfg), "vtest": video_summary,
               "test_negatives": neg_summary, "test_people_predicted_share": people_summary,
               "targets": TARGETS, "targets_met": targets_met(video_summary, neg_summary),
@@ -266,6 +279,10 @@ def main() -> None:
     for key in ("pred_share", "moving_share", "precision", "recall"):
         print(f"  {key:<22} {fmt(p[key]):>8} {fmt(m[key]):>12}")
     print(f"  share ratio (pred/moving) {fmt(p['share_ratio'])}")
+    heights = video_summary["moving_height_px"]
+    if heights["frame"]:
+        print(f"  moving people: median height {heights['frame']:.0f} px in the frame, "
+              f"{heights['network_input']:.0f} px at the {predictor.input_hw[0]}-px-high network input")
     if neg_summary["photos"]:
         print(f"test_negatives, {neg_summary['photos']} photos: mean person share {neg_summary['mean_share']:.3f}, "
               f"median {neg_summary['median_share']:.3f}, {neg_summary['photos_over_2pct']} over 2 %")
@@ -274,8 +291,7 @@ def main() -> None:
               f"{people_summary['mean_share']:.3f} (no ground truth)")
     print("targets met: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in result["targets_met"].items()))
     if args.out:
-        with atomic_path(args.out, ".json") as tmp:
-            tmp.write_text(json.dumps(result, indent=2) + "\n")
+        write_text(args.out, json.dumps(result, indent=2) + "\n")
     if args.sheet:
         contact_sheet(samples, negatives, args.sheet)
 

@@ -7,12 +7,13 @@
 - src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt (or
   RUN/last.pt with --candidate last: a short, noisy validation split can pick a mid-schedule
   step as best while the annealed last step is better on the selection sets), only if it
-  beats the committed weights by --metric without a lower People IoU on three sets: RUN's own
-  validation split, and selection sets of 200 fresh CAD-60-like and EPFL-like scenes at native
-  resolution, one scene per frame (seeds 8000 and 8001: not the model card's test seeds 9000+,
-  so the test sets never choose the weights). A run's own split alone is not enough: stage 2's
-  randomised split preferred weights that were worse on plain CAD-60-like scenes. All are scored
-  here, on the same frames, with `hdes eval`'s code.
+  beats the committed weights by --metric without a lower People IoU on both selection sets:
+  200 fresh CAD-60-like and 200 EPFL-like scenes at native resolution, one scene per frame
+  (seeds 8000 and 8001: not the model card's test seeds 9000+, so the test sets never choose
+  the weights). RUN's own validation split is scored and printed too, but does not decide: a
+  split of 10-15 scenes in clips of 20 frames moved the shipped weights' distance error between
+  8.9 % and 18.4 %, while the 200-scene set gives 13.9 %. All are scored here, on the same
+  frames, with `hdes eval`'s code.
 """
 
 from __future__ import annotations
@@ -52,20 +53,21 @@ def main() -> None:
     print(f"wrote {LATEST}")
     chosen = load_checkpoint(args.run / f"{args.candidate}.pt")
     config = TrainConfig.from_dict(chosen["config"])
-    sets = {f"{config.data} ({config.val_split})": (config.data, config.val_split)}
+    sets = {f"{config.data} ({config.val_split}, reported only)": (config.data, config.val_split, False)}
     for name, synth in SELECTION.items():
         selection = Path(f"runs/selection-{name}-scenes")
         generate(synth, selection, workers=2)
-        sets[str(selection)] = (selection, "all")
+        sets[str(selection)] = (selection, "all", True)
     higher = VAL_METRICS[args.metric]
     better = True
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"
         save_weights(candidate, chosen)  # fp16, scored as it would ship
-        for label, (data, split) in sets.items():
+        for label, (data, split, decides) in sets.items():
             new, old = score(candidate, data, split), score(default_model_path(), data, split)
-            wins = (new[args.metric] > old[args.metric]) if higher else (new[args.metric] < old[args.metric])
-            better = better and wins and new["people_iou"] >= old["people_iou"]
+            if decides:
+                wins = (new[args.metric] > old[args.metric]) if higher else (new[args.metric] < old[args.metric])
+                better = better and wins and new["people_iou"] >= old["people_iou"]
             for name, results in (("committed", old), ("candidate", new)):
                 print(f"{name}: {args.metric} {results[args.metric]:.4f}, People IoU {results['people_iou']:.4f}, "
                       f"RMSE {results['rmse']:.4f} m on {label}")
@@ -73,7 +75,7 @@ def main() -> None:
         save_weights(default_model_path(), chosen)
         print(f"wrote {default_model_path()} (step {chosen.get('global_step')})")
     else:
-        print("the committed weights stay: the candidate does not beat them on every set")
+        print("the committed weights stay: the candidate does not beat them on both selection sets")
 
 
 if __name__ == "__main__":

@@ -32,6 +32,9 @@ CLI_CASES = [
     ("data check {tenth_mm}", "depth up to 40.000 m, beyond the dataset's max_depth_m 10 m", 2),
     ("train --data {tenth_mm} --out {tmp}/run-tenth --workers 0 --max-steps 1", "beyond the dataset's max_depth_m", 2),
     ("eval --ckpt {weights} --data {tenth_mm} --workers 0", "beyond the dataset's max_depth_m", 2),
+    # --input-size
+    ("run {image} --input-size 240", "size '240' is not HxW, e.g. 240x320", 2),
+    ("run {image} --input-size 0x320", "size '0x320': height and width must be positive", 2),
     # --intrinsics
     ("run {image} --intrinsics 0,0,0,0", "--intrinsics 0,0,0,0: fx and fy must be positive", 2),
     ("run {image} --intrinsics nan,259,160,120", "--intrinsics nan,259,160,120: fx and fy must be positive", 2),

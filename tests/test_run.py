@@ -199,13 +199,15 @@ def test_demo_outputs_are_readable(demo_run):
     assert (out / "sheet.png").exists()
 
 
-def test_run_finds_the_person_in_a_synthetic_frame_at_the_right_distance(tmp_path, synthetic_frames, capsys):
+@pytest.mark.parametrize("input_size", [[], ["--input-size", "240x320"]])
+def test_run_finds_the_person_in_a_synthetic_frame_at_the_right_distance(tmp_path, synthetic_frames, capsys,
+                                                                         input_size):
     rgb, _, _, record = synthetic_frames[1]
     image = tmp_path / "frame.png"
     cv2.imwrite(str(image), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     k = record.intrinsics
     assert main(["run", str(image), "--json", "--profile", "--intrinsics", f"{k.fx},{k.fy},{k.cx},{k.cy}",
-                 "--camera-height", str(record.extra["camera_height_m"])]) == 0
+                 "--camera-height", str(record.extra["camera_height_m"]), *input_size]) == 0
     captured = capsys.readouterr()
     frame = check_schema(captured.out.strip().splitlines()[0])
     assert frame["ground_plane"] is not None

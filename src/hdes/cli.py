@@ -209,10 +209,12 @@ def _bench_speed(args: argparse.Namespace) -> int:
     return 0
 
 
-def _open_predictor(model: str | None, backend: str | None, device: str, threads: int | None):
+def _open_predictor(args: argparse.Namespace):
+    """The Predictor of `_add_predictor_arguments`' flags."""
     from .deploy.predictor import Predictor, default_model_path
 
-    return Predictor(Path(model) if model else default_model_path(), backend=backend, device=device, threads=threads)
+    return Predictor(Path(args.model) if args.model else default_model_path(), backend=args.backend,
+                     device=args.device, threads=args.threads, input_hw=_size(args.input_size))
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -221,7 +223,7 @@ def _run(args: argparse.Namespace) -> int:
 
     intrinsics = _intrinsics(args.intrinsics, args.hfov).as_tuple() if args.intrinsics else None
     sinks = _output_sinks(args)  # before the model loads: a bad --bag or --rerun fails at once
-    predictor = _open_predictor(args.model, args.backend, args.device, args.threads)
+    predictor = _open_predictor(args)
     perception = PerceptionConfig(intrinsics=intrinsics, hfov_deg=args.hfov, camera=args.camera,
                                   camera_height_m=args.camera_height, camera_pitch_deg=args.camera_pitch,
                                   warn_distance_m=args.warn_distance, warn_ttc_s=args.warn_ttc,
@@ -266,7 +268,7 @@ def _serve(args: argparse.Namespace) -> int:
     intrinsics = _intrinsics(args.intrinsics, args.hfov).as_tuple() if args.intrinsics else None
     perception = PerceptionConfig(intrinsics=intrinsics, hfov_deg=args.hfov, camera=args.camera,
                                   warn_distance_m=args.warn_distance)
-    app = create_app(_open_predictor(args.model, args.backend, args.device, args.threads),
+    app = create_app(_open_predictor(args),
                      ServeConfig(perception=perception, max_upload_mb=args.max_upload_mb))
     print(f"hdes serve: open http://{args.host}:{args.port}/ in a browser (Ctrl-C stops)", flush=True)
     run_server(app, args.host, args.port)
@@ -342,6 +344,9 @@ def _add_predictor_arguments(parser: argparse.ArgumentParser) -> None:
                         help="default: from the model file's extension")
     parser.add_argument("--device", default="cpu", help="default: %(default)s")
     parser.add_argument("--threads", type=int, help="inference threads")
+    parser.add_argument("--input-size", metavar="HxW",
+                        help="network input size (default: the model's, 120x160); larger finds smaller, farther "
+                             "people at a quadratic cost in speed (torch weights and dynamic exports)")
     parser.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels of the frames")
     parser.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics)")
     parser.add_argument("--camera", default=DEFAULT_CAMERA, choices=sorted(CAMERAS),

@@ -25,6 +25,8 @@ def parse_size(text: str) -> tuple[int, int]:
         height, width = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise ValueError(f"size {text!r} is not HxW, e.g. 240x320") from None
+    if height < 1 or width < 1:
+        raise ValueError(f"size {text!r}: height and width must be positive, e.g. 240x320")
     return height, width
 
 

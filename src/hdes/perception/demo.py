@@ -71,8 +71,8 @@ def approach_warnings(people_jsonl: Path) -> list[str]:
 def demo(out: Path = Path("demo_out"), *, frames: int = 60, seed: int = 3, model: str | None = None,
          backend: str | None = None, warn_distance_m: float = 2.0, warn_ttc_s: float = 3.0
          ) -> tuple[RunSummary, PeopleScore]:
-    """Render the clip, run it through `hdes run` (the camera's height and intrinsics known, as on a
-    robot) and score the people against the clip's ground truth."""
+    """Render the clip, run it through `hdes run` (the camera's mounting, height and pitch, and its
+    intrinsics known, as on a robot) and score the people against the clip's ground truth."""
     out = Path(out)
     clip = out / "clip"
     config = SynthConfig(preset="cad60", frames=frames, seed=seed, sequence_length=frames, scenario="approach")
@@ -82,6 +82,7 @@ def demo(out: Path = Path("demo_out"), *, frames: int = 60, seed: int = 3, model
     predictor = Predictor(model or default_model_path(), backend=backend)
     perception = PerceptionConfig(intrinsics=truth[0].intrinsics.as_tuple(),
                                   camera_height_m=truth[0].extra["camera_height_m"],
+                                  camera_pitch_deg=truth[0].extra["camera_pitch_deg"],
                                   warn_distance_m=warn_distance_m, warn_ttc_s=warn_ttc_s)
     for earlier in (out / "people.jsonl", out / "annotated.mp4"):  # the demo replaces its own outputs
         earlier.unlink(missing_ok=True)
