@@ -12,6 +12,7 @@ import json
 import math
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -292,6 +293,9 @@ def _exit_with(parent_pid: int) -> None:
 
 def _init_worker(config: SynthConfig, root: str, parent_pid: int) -> None:
     threading.Thread(target=_exit_with, args=(parent_pid,), daemon=True).start()
+    # a result sent after the parent died (before _exit_with notices) ends the worker quietly, as
+    # SIGPIPE ends any Unix pipeline whose reader is gone, instead of printing a BrokenPipeError
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     _worker["renderer"] = FrameRenderer(config)
     _worker["root"] = Path(root)
 
