@@ -6,12 +6,14 @@
 # person-free photos, canonical camera) made the weights this stage starts from: see docs/TRAINING.md.
 # Stage 3 mixes the randomised frames with plain CAD-60-like and EPFL-like frames rendered larger than
 # the network input and downscaled (as the Predictor does), and uses fewer photo negatives.
-# At the end: python scripts/publish_weights.py runs/v3-hdesnet, then commit.
+# Stage 4 (this script) trains on the same data from stage 3 with zoom-out: half the samples are
+# shrunk 0.3-1x into a mirrored canvas, so that people 10-30 px tall at the input are common.
+# At the end: python scripts/publish_weights.py runs/v4-hdesnet --candidate last, then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v3-hdesnet}
+RUN=${RUN:-$RUNS/v4-hdesnet}
 # where the stage starts: the latest fp32 weights committed by the last sitting, else the v1 weights
 INIT=${INIT:-checkpoints/hdesnet_latest_fp32.safetensors}
 [ -f "$INIT" ] || INIT=src/hdes/weights/hdesnet_cad60.safetensors
@@ -27,8 +29,8 @@ if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
-    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-4} --batch-size 16 --lr ${LR:-5e-4} \
+    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-8} --batch-size 16 --lr ${LR:-4e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 \
-    --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 \
+    --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 \
     --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --seed 0
 fi

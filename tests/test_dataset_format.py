@@ -6,7 +6,7 @@ from hdes.cli import main
 from hdes.data.dataset import RGBDPersonDataset
 from hdes.data.format import depth_to_png, read_index, write_png
 from hdes.data.splits import make_splits
-from hdes.data.transforms import Transform, TransformConfig, hflip, resize
+from hdes.data.transforms import Transform, TransformConfig, hflip, resize, zoom_out
 
 
 def test_check_reports_statistics(tiny_dataset, capsys):
@@ -85,6 +85,27 @@ def test_hflip_mirrors_pixels_and_principal_point(tiny_dataset):
     flipped = hflip(item)
     assert torch.equal(flipped["depth"][..., 0], item["depth"][..., -1])
     assert flipped["intrinsics"][2].item() == pytest.approx(63 - 31.5)
+
+
+def test_zoom_out_shrinks_the_frame_into_a_mirrored_canvas_with_matching_intrinsics(tiny_dataset):
+    item = RGBDPersonDataset(tiny_dataset, split=None)[0]  # 48x64, fx 50
+    out = zoom_out(item, 0.5, top=4, left=10)
+    assert out["image"].shape == (3, 48, 64) and out["labels"].shape == (48, 64) and out["depth"].shape == (1, 48, 64)
+    fx, fy, cx, cy = out["intrinsics"].tolist()
+    fx0, _, cx0, cy0 = item["intrinsics"].tolist()
+    assert fx == pytest.approx(fx0 / 2) and cx == pytest.approx((cx0 + 0.5) / 2 - 0.5 + 10)
+    assert cy == pytest.approx((cy0 + 0.5) / 2 - 0.5 + 4)
+    inside = out["depth"][0, 4:28, 10:42]
+    assert torch.equal(inside, resize(item, (24, 32))["depth"][0])  # metric depth kept where it is known
+    outside = out["depth"][0].clone()
+    outside[4:28, 10:42] = 0
+    assert outside.abs().sum() == 0 and out["instance"][:4].abs().sum() == 0  # unknown in the canvas
+    assert torch.equal(out["image"][..., 9], out["image"][..., 10])  # mirrored at the left edge
+    assert torch.equal(out["labels"][4:28, 9], out["labels"][4:28, 10])
+    assert set(out["labels"][:4].unique().tolist()) <= {0, 255}  # no stretched person above
+    # the canonical camera sees the shrunk frame as twice as far away
+    t = Transform(TransformConfig(False, canonical_focal_ratio=fx0 / 64, zoom_out=1.0, zoom_out_min_scale=0.5))
+    assert 0.5 <= t(item, torch.Generator().manual_seed(0))["depth_scale"].item() <= 1.0
 
 
 def test_transform_pipeline_crop_and_jitter(tiny_dataset):

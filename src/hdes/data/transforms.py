@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
 from ..canonical_camera import depth_scale
 from ..resample import resize_labels
+from .format import IGNORE_LABEL, PERSON_CLASS
 
 
 @dataclass(frozen=True)
@@ -24,6 +26,8 @@ class TransformConfig:
     resize: tuple[int, int] | None = None  # (H, W) applied first
     crop: tuple[int, int] | None = None  # random (H, W) crop after resizing
     color_jitter: float = 0.0  # max relative change of brightness, contrast and saturation
+    zoom_out: float = 0.0  # share of samples shrunk into a mirrored canvas of the same size (small people)
+    zoom_out_min_scale: float = 0.3  # smallest shrink factor of zoom_out (uniform in [min, 1))
     canonical_focal_ratio: float | None = None  # fx / width of the canonical camera (None: metric depth)
 
 
@@ -62,6 +66,31 @@ def crop(sample: dict, top: int, left: int, size: tuple[int, int]) -> dict:
     return out
 
 
+def zoom_out(sample: dict, scale: float, top: int, left: int) -> dict:
+    """Shrink the sample by `scale` and place it at (top, left) in a canvas of its own size, as
+    if a camera of focal length fx * scale saw a larger world. Left and right, the canvas holds
+    mirror images of the frame (a mirrored person is still a person); above and below, its
+    edge rows stretched (mirroring there would show people upside down), labelled background,
+    or unknown where the edge is a person. Depth in the canvas is unknown (0, out of the depth
+    loss), instances 0.
+    """
+    height, width = sample["image"].shape[-2:]
+    small_hw = (max(1, round(height * scale)), max(1, round(width * scale)))
+    small = resize(sample, small_hw)
+    rows, columns = (top, height - small_hw[0] - top), (left, width - small_hw[1] - left)
+    image = np.pad(small["image"].numpy(), ((0, 0), (0, 0), columns), mode="symmetric")
+    image = np.pad(image, ((0, 0), rows, (0, 0)), mode="edge")
+    labels = np.pad(small["labels"].numpy(), ((0, 0), columns), mode="symmetric")
+    edges = np.where(labels[[0, -1]] == PERSON_CLASS, IGNORE_LABEL, labels[[0, -1]])
+    labels = np.concatenate([np.repeat(edges[:1], rows[0], 0), labels, np.repeat(edges[1:], rows[1], 0)])
+    out = {**small, "image": torch.from_numpy(image), "labels": torch.from_numpy(labels)}
+    for key in ("depth", "instance"):
+        out[key] = F.pad(small[key], (*columns, *rows))
+    fx, fy, cx, cy = small["intrinsics"].tolist()
+    out["intrinsics"] = torch.tensor([fx, fy, cx + left, cy + top])
+    return out
+
+
 def color_jitter(sample: dict, strength: float, generator: torch.Generator | None = None) -> dict:
     factors = 1 + (torch.rand(3, generator=generator) * 2 - 1) * strength
     image = sample["image"] * factors[0]
@@ -95,6 +124,12 @@ class Transform:
             top = int(torch.randint(0, height - ch + 1, (), generator=g))
             left = int(torch.randint(0, width - cw + 1, (), generator=g))
             sample = crop(sample, top, left, c.crop)
+        if c.zoom_out and torch.rand((), generator=g) < c.zoom_out:
+            height, width = sample["image"].shape[-2:]
+            scale = c.zoom_out_min_scale + (1 - c.zoom_out_min_scale) * float(torch.rand((), generator=g))
+            top = int(torch.randint(0, height - round(height * scale) + 1, (), generator=g))
+            left = int(torch.randint(0, width - round(width * scale) + 1, (), generator=g))
+            sample = zoom_out(sample, scale, top, left)
         if c.hflip and torch.rand((), generator=g) < 0.5:
             sample = hflip(sample)
         if self.compositor is not None:

@@ -79,6 +79,9 @@ class TrainConfig:
     crop: tuple[int, int] | None = _opt(None, "random HxW crop after resizing", size=True)
     hflip: bool = _opt(True, "random horizontal flips")
     color_jitter: float = _opt(0.0, "brightness/contrast/saturation jitter")
+    zoom_out: float = _opt(0.0, "share of samples shrunk by a random factor into a mirrored canvas of the same "
+                                "size, so that small, far people are common (border depth left out of the loss)")
+    zoom_out_min_scale: float = _opt(0.3, "smallest shrink factor of --zoom-out")
     depth_weight: float = _opt(1.0, "weight of the depth loss")
     seg_weight: float = _opt(1.0, "weight of the segmentation loss")
     person_depth_weight: float = _opt(0.0, "person pixels count 1+W times in the depth loss (0: the paper's)")
@@ -107,11 +110,13 @@ class TrainConfig:
         for value, allowed, flag in checks:
             if value not in allowed:
                 raise ValueError(f"{flag} {value!r}; choose one of: {', '.join(allowed)}")
-        for name in ("photo_negatives", "photo_backgrounds", "photo_textures"):
+        for name in ("photo_negatives", "photo_backgrounds", "photo_textures", "zoom_out"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"--{name.replace('_', '-')} {getattr(self, name)} must be a share in [0, 1]")
         if self.photo_negatives + self.photo_backgrounds > 1.0:
             raise ValueError("--photo-negatives plus --photo-backgrounds must be at most 1")
+        if not 0.0 < self.zoom_out_min_scale <= 1.0:
+            raise ValueError(f"--zoom-out-min-scale {self.zoom_out_min_scale} must be in (0, 1]")
         if self.frame_cache and self.resize is None:
             raise ValueError("--frame-cache needs --resize HxW (the size the frames are cached at)")
         if self.canonical_focal_ratio is not None and not self.canonical_focal_ratio > 0:

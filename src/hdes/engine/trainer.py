@@ -86,7 +86,8 @@ def _loaders(config: TrainConfig, runtime: Runtime) -> tuple[DataLoader, Augment
     train_set = AugmentedDataset(
         ConcatDataset([RGBDPersonDataset(root, "train", cache_size=cache_size)
                        for root in (config.data, *config.mix_data)]),
-        Transform(TransformConfig(config.hflip, crop=config.crop, color_jitter=config.color_jitter, **geometry),
+        Transform(TransformConfig(config.hflip, crop=config.crop, color_jitter=config.color_jitter,
+                                  zoom_out=config.zoom_out, zoom_out_min_scale=config.zoom_out_min_scale, **geometry),
                   _compositor(config)), config.seed)
     if len(train_set) < config.recipe.batch_size:
         raise ValueError(f"{', '.join((config.data, *config.mix_data))}: {len(train_set)} training frames, fewer than --batch-size "
