@@ -63,11 +63,21 @@ class Perception:
         self._frames = 0
 
     def __call__(self, rgb: np.ndarray, timestamp_s: float) -> Perceived:
+        """One (H, W, 3) uint8 frame, taken at timestamp_s (s), in time order."""
+        return self.interpret(self.predict(rgb), timestamp_s)
+
+    def predict(self, rgb: np.ndarray) -> Prediction:
+        """The network's part alone (no state but the camera, fixed by the first frame): `hdes run`
+        runs it in its own thread, a frame ahead of `interpret`."""
         c = self.config
         if self.intrinsics is None:
             self.intrinsics = intrinsics_for(rgb.shape[1], rgb.shape[0], intrinsics=c.intrinsics,
                                              hfov_deg=c.hfov_deg, camera=c.camera)
-        prediction = self.predictor.predict(rgb, intrinsics=self.intrinsics)
+        return self.predictor.predict(rgb, intrinsics=self.intrinsics)
+
+    def interpret(self, prediction: Prediction, timestamp_s: float) -> Perceived:
+        """People, floor, fused distances and tracks from a prediction of `predict`, in time order."""
+        c = self.config
         start = time.perf_counter()
         people, instances = find_people(prediction.depth_m, prediction.person_mask, self.intrinsics,
                                         person_prob=prediction.person_prob, frame_hw=prediction.frame_hw,

@@ -1,9 +1,11 @@
-"""`hdes run`: capture -> perception -> writing as a three-stage pipeline.
+"""`hdes run`: capture -> network -> people and tracks -> writing as a four-stage pipeline.
 
-Capture and writing run in their own threads with bounded queues. With a live camera the
-capture thread keeps only the newest frames and a slow writer drops frames rather than stall
-capture; with files every frame is processed. Post-processing runs at the model's resolution;
-only the sinks that draw get an annotated picture, drawn once per frame on the writer thread.
+Capture, the network and writing run in their own threads with bounded queues, so that the
+network works on the next frame while the main thread finds and tracks the people of this one.
+With a live camera the capture thread keeps only the newest frames and a slow writer drops
+frames rather than stall capture; with files every frame is processed. Post-processing runs at
+the model's resolution; only the sinks that draw get an annotated picture, drawn once per frame
+on the writer thread.
 """
 
 from __future__ import annotations
@@ -182,25 +184,43 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig(), *,
         finally:
             inbox.put(_END)
 
-    reader = threading.Thread(target=capture, daemon=True)
+    predicted: queue.Queue = queue.Queue(maxsize=2)
+
+    def network() -> None:  # a frame ahead of the main thread; the backends release the GIL while they run
+        try:
+            while (item := inbox.get()) is not _END and not stop.is_set():
+                if isinstance(item, BaseException):
+                    predicted.put(item)
+                    return
+                tick = time.perf_counter()
+                prediction = perception.predict(item.rgb)
+                predicted.put((item, prediction, time.perf_counter() - tick))
+        except BaseException as error:
+            predicted.put(error)
+        finally:
+            predicted.put(_END)
+
+    threads = [threading.Thread(target=target, daemon=True) for target in (capture, network)]
     start = time.perf_counter()
-    reader.start()
+    for thread in threads:
+        thread.start()
     writer.start()
     try:
-        while (item := inbox.get()) is not _END:
+        while (item := predicted.get()) is not _END:
             if isinstance(item, BaseException):
                 raise item
             if writer.error:
                 raise writer.error
+            frame, prediction, network_s = item
             tick = time.perf_counter()
-            perceived = perception(item.rgb, item.timestamp_s)
-            latency = (time.perf_counter() - tick) * 1000
+            perceived = perception.interpret(prediction, frame.timestamp_s)
+            latency = (time.perf_counter() - tick + network_s) * 1000
             summary.latencies_ms.append(latency)
             for stage, ms in perceived.speed_ms.items():
                 summary.stage_ms[stage].append(ms)
             summary.frames += 1
-            record = frame_record(item, perceived.people, latency, item.rgb.shape, perceived.plane)
-            result = FrameResult(item, perceived.prediction, perceived.instances, perceived.people, record,
+            record = frame_record(frame, perceived.people, latency, frame.rgb.shape, perceived.plane)
+            result = FrameResult(frame, perceived.prediction, perceived.instances, perceived.people, record,
                                  perception.intrinsics, perceived.plane,
                                  summary.frames / (time.perf_counter() - start))
             if frames.live and writer.inbox.full():
