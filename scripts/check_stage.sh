@@ -1,0 +1,33 @@
+#!/bin/bash
+# The release checks of a finished training stage, and the model card's measurements of it.
+#   bash scripts/check_stage.sh runs/v4-hdesnet stage4 [last|best]
+# 1. publish_weights.py: the latest fp32 weights always; the shipped fp16 weights only if the
+#    candidate wins on the two 200-scene selection sets.
+# 2. If it was published: tests/test_run.py (a single-frame person, the demo clip) must pass with
+#    it, else the shipped weights are restored ("held back").
+# 3. Fresh-scene test sets (seeds 9000+) and the real-footage check at the network's input and at
+#    480x640, written to docs/*_STAGE.json and pictures. Real footage is measured, never used to choose.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RUN=${1:?usage: check_stage.sh RUN STAGE [last|best]}
+STAGE=${2:?usage: check_stage.sh RUN STAGE [last|best]}
+CANDIDATE=${3:-last}
+PYTHON=${PYTHON:-.venv/bin/python}
+SHIPPED=src/hdes/weights/hdesnet_cad60.safetensors
+WEIGHTS=$RUN/$CANDIDATE.pt
+
+$PYTHON scripts/publish_weights.py "$RUN" --candidate "$CANDIDATE"
+if ! git diff --quiet -- $SHIPPED; then
+  if $PYTHON -m pytest -q tests/test_run.py; then
+    echo "check_stage: $WEIGHTS is the new shipped model"
+  else
+    git checkout -- $SHIPPED
+    echo "check_stage: $WEIGHTS held back: tests/test_run.py fails with it; the shipped weights are unchanged"
+  fi
+fi
+$PYTHON benchmarks/evaluate_shipped.py --weights "$WEIGHTS" --out docs/model_card_eval_$STAGE.json \
+  --figures docs/fresh_scenes_$STAGE.jpg
+$PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --out docs/real_footage_$STAGE.json \
+  --sheet docs/real_footage_$STAGE.png
+$PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --input-hw 480x640 --out docs/real_footage_${STAGE}_480x640.json \
+  --sheet docs/real_footage_${STAGE}_480x640.png
