@@ -60,3 +60,15 @@ def test_predictor_converts_with_the_frame_intrinsics():
     assert np.allclose(native, 2.0)  # no intrinsics: the default (canonical) camera
     wide = Intrinsics(32.0, 32.0, 31.5, 23.5)  # 90 deg
     assert np.allclose(predictor.predict(frame, intrinsics=wide).depth_m, 2.0 * (32 / 64) / camera_focal_ratio())
+
+
+def test_a_larger_input_than_trained_scales_canonical_depth_with_it():
+    """At twice the trained width the network sees people twice as large, as if twice as near."""
+    frame = np.zeros((48, 64, 3), np.uint8)
+    for input_hw, factor in (((48, 64), 1.0), ((96, 128), 2.0), ((24, 32), 0.5)):
+        predictor = Predictor(ConstantDepth(), input_hw=input_hw)
+        predictor.info = replace(predictor.info, canonical_focal_ratio=camera_focal_ratio(), trained_width_px=64)
+        assert np.allclose(predictor.predict(frame).depth_m, 2.0 * factor)
+    metric = Predictor(ConstantDepth(), input_hw=(96, 128))  # no canonical camera: depth as predicted
+    metric.info = replace(metric.info, trained_width_px=64)
+    assert np.allclose(metric.predict(frame).depth_m, 2.0)

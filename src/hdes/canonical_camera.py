@@ -7,7 +7,10 @@ back to metres with the real camera's focal length:
 
     scale = (fx_px / width_px) / canonical_focal_ratio        metric depth = network depth * scale
 
-Focal lengths are taken per image width, so resizing a frame does not change the scale.
+Focal lengths are taken per image width, so resizing a frame does not change the scale, as long
+as the network sees it at the width it was trained at. At another input width it sees people
+larger or smaller than it learnt, so its canonical ratio changes in proportion
+(`input_focal_ratio`).
 """
 
 from __future__ import annotations
@@ -29,3 +32,13 @@ def depth_scale(fx_px: float, width_px: float, canonical_focal_ratio: float | No
     if not (fx_px > 0 and width_px > 0):
         raise ValueError(f"focal length {fx_px} px and width {width_px} px must be positive")
     return (fx_px / width_px) / canonical_focal_ratio
+
+
+def input_focal_ratio(canonical_focal_ratio: float | None, trained_width_px: int | None,
+                      input_width_px: int | None) -> float | None:
+    """The canonical focal ratio of a network trained on inputs trained_width_px wide, run on inputs
+    input_width_px wide: it judges distance by sizes in its own pixels, so at twice the width a person
+    looks twice as near, as through a lens of twice the focal length. Unchanged when a width is unknown."""
+    if canonical_focal_ratio is None or not trained_width_px or not input_width_px:
+        return canonical_focal_ratio
+    return canonical_focal_ratio * trained_width_px / input_width_px

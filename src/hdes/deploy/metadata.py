@@ -27,6 +27,8 @@ class ModelInfo:
     extra: dict = field(default_factory=dict)
     #: fx / width of the camera whose depth the network predicts (None: metric depth for any camera)
     canonical_focal_ratio: float | None = None
+    #: input width (px) the network was trained at: its canonical ratio holds at that width (None: unknown)
+    trained_width_px: int | None = None
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..canonical_camera import camera_focal_ratio, depth_scale
+from ..canonical_camera import camera_focal_ratio, depth_scale, input_focal_ratio
 from ..data.format import Intrinsics
 from .backends import open_backend
 from .processing import Prediction, as_batch, postprocess, preprocess
@@ -67,10 +67,12 @@ class Predictor:
 
 
     def _depth_scale(self, frame_width: int, intrinsics: Intrinsics | None) -> float:
-        """Metres per unit of network depth (canonical-camera models); the default camera when the
-        frames' intrinsics are not given."""
+        """Metres per unit of network depth (canonical-camera models), at the input width in use; the
+        default camera when the frames' intrinsics are not given."""
         fx = intrinsics.fx if intrinsics is not None else camera_focal_ratio() * frame_width
-        return depth_scale(fx, frame_width, self.info.canonical_focal_ratio)
+        input_width = self.input_hw[1] if self.input_hw else frame_width
+        ratio = input_focal_ratio(self.info.canonical_focal_ratio, self.info.trained_width_px, input_width)
+        return depth_scale(fx, frame_width, ratio)
 
 
 def default_model_path() -> Path:

@@ -135,6 +135,7 @@ def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Pat
     """
     import json
 
+    from ..canonical_camera import input_focal_ratio
     from ..data.dataset import RGBDPersonDataset
     from ..data.transforms import Transform, TransformConfig
     from .checkpoint import model_from_checkpoint
@@ -145,10 +146,11 @@ def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Pat
     config = TrainConfig.from_dict(checkpoint["config"])
     runtime = Runtime(resolve_device(device))
     model = model.to(runtime.device)
+    size = resize or config.resize
+    ratio = input_focal_ratio(config.canonical_focal_ratio, config.resize and config.resize[1], size and size[1])
     dataset = RGBDPersonDataset(data, None if split == "all" else split,
                                 transform=Transform(TransformConfig(
-                                    False, resize or config.resize,
-                                    canonical_focal_ratio=config.canonical_focal_ratio if use_intrinsics else None)))
+                                    False, size, canonical_focal_ratio=ratio if use_intrinsics else None)))
     if len(dataset) == 0:
         raise ValueError(f"{data}: split {split!r} has no frames")
     loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=workers)
