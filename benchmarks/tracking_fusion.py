@@ -28,14 +28,16 @@ from hdes.perception.demo import write_clip_video
 from hdes.perception.perceive import PerceptionConfig
 from hdes.perception.pipeline import RunConfig, run
 from hdes.perception.scoring import PeopleScore, score_people
+from hdes.perception.tracking import TrackerConfig
 
 
-def score_clip(config: SynthConfig, predictor: Predictor, folder: Path, workers: int) -> PeopleScore:
+def score_clip(config: SynthConfig, predictor: Predictor, folder: Path, workers: int,
+               tracker: TrackerConfig = TrackerConfig()) -> PeopleScore:
     generate(config, folder / "clip", workers=workers, progress=False)
     truth = read_index(folder / "clip")
     perception = PerceptionConfig(intrinsics=truth[0].intrinsics.as_tuple(),
                                   camera_height_m=truth[0].extra["camera_height_m"],
-                                  camera_pitch_deg=truth[0].extra["camera_pitch_deg"])
+                                  camera_pitch_deg=truth[0].extra["camera_pitch_deg"], tracker=tracker)
     run(str(write_clip_video(folder / "clip", folder / "clip.mp4")), predictor,
         RunConfig(out=folder / "run", perception=perception, draw=False))
     records = [json.loads(line) for line in (folder / "run" / "people.jsonl").read_text().splitlines()]
@@ -51,6 +53,8 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="rendering processes")
     parser.add_argument("--first-seed", type=int, default=9100, help="seed of the first fresh clip")
     parser.add_argument("--no-demo", action="store_true", help="fresh clips only")
+    parser.add_argument("--accel", type=float, default=TrackerConfig.accel_mps2,
+                        help="the tracker's process noise, m/s^2 (default: TrackerConfig's, %(default)s)")
     parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
@@ -60,13 +64,15 @@ def main() -> None:
     sets[f"{args.clips} fresh CAD-60-like clips ({args.frames} frames each, seeds {args.first_seed}+)"] = [
         SynthConfig(preset="cad60", frames=args.frames, seed=args.first_seed + i, sequence_length=args.frames)
         for i in range(args.clips)]
-    results = {"cpu": cpu_name(), "model": args.model or "shipped", "note": args.note, "sets": {}}
+    results = {"cpu": cpu_name(), "model": args.model or "shipped", "accel_mps2": args.accel, "note": args.note,
+               "sets": {}}
     everything = PeopleScore()
     with tempfile.TemporaryDirectory() as tmp:
         for name, configs in sets.items():
             score = PeopleScore()
             for done, config in enumerate(configs, start=1):
-                score.add(score_clip(config, predictor, Path(tmp) / f"{config.scenario}-{config.seed}", args.workers))
+                score.add(score_clip(config, predictor, Path(tmp) / f"{config.scenario}-{config.seed}", args.workers,
+                                     TrackerConfig(accel_mps2=args.accel)))
                 # after every clip: a run stopped early keeps the clips scored so far
                 results["sets"][name] = {"clips_scored": f"{done} of {len(configs)}", **score.summary()}
                 print(json.dumps({name: results["sets"][name]}), flush=True)
