@@ -19,7 +19,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from hdes.data.format import atomic_path, read_index
+from hdes.data.format import read_index, write_text
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.data.synth.presets import get_preset
 from hdes.deploy.benchmark import cpu_name
@@ -66,13 +66,14 @@ def main() -> None:
         for i in range(args.clips)]
     results = {"cpu": cpu_name(), "model": args.model or "shipped", "accel_mps2": args.accel, "note": args.note,
                "sets": {}}
+    tracker = TrackerConfig(accel_mps2=args.accel)
     everything = PeopleScore()
     with tempfile.TemporaryDirectory() as tmp:
         for name, configs in sets.items():
             score = PeopleScore()
             for done, config in enumerate(configs, start=1):
                 score.add(score_clip(config, predictor, Path(tmp) / f"{config.scenario}-{config.seed}", args.workers,
-                                     TrackerConfig(accel_mps2=args.accel)))
+                                     tracker))
                 # after every clip: a run stopped early keeps the clips scored so far
                 results["sets"][name] = {"clips_scored": f"{done} of {len(configs)}", **score.summary()}
                 print(json.dumps({name: results["sets"][name]}), flush=True)
@@ -85,8 +86,7 @@ def main() -> None:
 
 def _write(path: Path | None, results: dict) -> None:
     if path is not None:
-        with atomic_path(path) as tmp:
-            tmp.write_text(json.dumps(results, indent=2) + "\n")
+        write_text(path, json.dumps(results, indent=2) + "\n")
 
 if __name__ == "__main__":
     main()

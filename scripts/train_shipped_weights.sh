@@ -8,7 +8,7 @@
 # the network input and downscaled (as the Predictor does), and uses fewer photo negatives.
 # Stage 4 (this script) trains on the same data from stage 3 with zoom-out: half the samples are
 # shrunk 0.3-1x into a mirrored canvas, so that people 10-30 px tall at the input are common.
-# At the end: python scripts/publish_weights.py runs/v4-hdesnet --candidate last, then commit.
+# At the end: bash scripts/check_stage.sh runs/v4-hdesnet stage4 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
