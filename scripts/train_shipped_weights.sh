@@ -6,14 +6,16 @@
 # person-free photos, canonical camera) made the weights this stage starts from: see docs/TRAINING.md.
 # Stage 3 mixes the randomised frames with plain CAD-60-like and EPFL-like frames rendered larger than
 # the network input and downscaled (as the Predictor does), and uses fewer photo negatives.
-# Stage 4 (this script) trains on the same data from stage 3 with zoom-out: half the samples are
-# shrunk 0.3-1x into a mirrored canvas, so that people 10-30 px tall at the input are common.
-# At the end: bash scripts/check_stage.sh runs/v4-hdesnet stage4 last (release checks), then commit.
+# Stage 4 trained on the same data from stage 3 with zoom-out: half the samples are shrunk 0.3-1x
+# into a mirrored canvas, so that people 10-30 px tall at the input are common.
+# Stage 5 (this script) adds 16 000 frames (v5 sets) and the person distance loss (each person's
+# mean log depth error; benchmarks/loss_ablation.py chose it), 3 epochs from stage 4.
+# At the end: bash scripts/check_stage.sh runs/v5-hdesnet stage5 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v4-hdesnet}
+RUN=${RUN:-$RUNS/v5-hdesnet}
 # where the stage starts: the latest fp32 weights committed by the last sitting, else the v1 weights
 INIT=${INIT:-checkpoints/hdesnet_latest_fp32.safetensors}
 [ -f "$INIT" ] || INIT=src/hdes/weights/hdesnet_cad60.safetensors
@@ -23,14 +25,17 @@ $HDES data synth --out $RUNS/data/v3-cad60 --preset cad60 --frames 3000 --worker
 $HDES data synth --out $RUNS/data/v3-epfl --preset epfl --frames 1000 --width 256 --height 212 --workers 2 --seed 301
 $HDES data synth --out $RUNS/data/v2-train --preset cad60 --frames 8824 --width 160 --height 120 \
   --workers 2 --randomize --sequence-length 4 --seed 200
+$HDES data synth --out $RUNS/data/v5-cad60 --preset cad60 --frames 12000 --workers 2 --seed 302
+$HDES data synth --out $RUNS/data/v5-epfl --preset epfl --frames 4000 --width 256 --height 212 --workers 2 --seed 303
 bash scripts/install_real_photos.sh
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
-    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-8} --batch-size 16 --lr ${LR:-4e-4} \
-    --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 \
+    $RUNS/data/v5-cad60 $RUNS/data/v5-epfl \
+    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-3} --batch-size 16 --lr ${LR:-4e-4} \
+    --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 \
     --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --seed 0
 fi

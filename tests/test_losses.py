@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from hdes.losses import LossConfig, depth_loss, seg_loss, silog_loss, total_loss
+from hdes.losses import LossConfig, depth_loss, person_distance_loss, seg_loss, silog_loss, total_loss
 from hdes.resample import resize_depth, resize_labels
 
 
@@ -84,3 +84,41 @@ def test_depth_loss_options_and_person_weighting(name):
     assert plain > 0 and weighted > plain
     with pytest.raises(ValueError, match="choose paper or silog"):
         total_loss(outputs, depth, labels, LossConfig(depth_loss="l2"))
+
+
+def test_person_distance_loss_counts_each_person_once():
+    # image 0: person 1 (12 px) 2x too far, person 2 (1 px) exact; image 1: person 1 (4 px) exact;
+    # background and unknown (255) pixels are wrong but never count
+    target = torch.full((2, 1, 4, 4), 2.0)
+    instance = torch.zeros(2, 4, 4, dtype=torch.long)
+    instance[0, :3] = 1
+    instance[0, 3, 0] = 2
+    instance[0, 3, 1] = 255
+    instance[1, :1] = 1
+    pred = torch.full((2, 1, 4, 4), 9.0)
+    pred[0, 0, :3] = 4.0
+    pred[0, 0, 3, 0] = 2.0
+    pred[1, 0, :1] = 2.0
+    expected = torch.log(torch.tensor(2.0)) / 3
+    assert torch.isclose(person_distance_loss(pred, target, instance), expected)
+    target[1, 0, 0] = 0.0  # the second image's person has no valid depth: two people left
+    assert torch.isclose(person_distance_loss(pred, target, instance), torch.log(torch.tensor(2.0)) / 2)
+
+
+def test_person_distance_loss_in_total_loss():
+    outputs = {"depth": torch.full((1, 1, 4, 4), 3.0, requires_grad=True), "seg": torch.zeros(1, 2, 4, 4)}
+    depth = torch.full((1, 1, 8, 8), 3.0)
+    labels = torch.zeros(1, 8, 8, dtype=torch.long)
+    assert "person_distance" not in total_loss(outputs, depth, labels)
+    config = LossConfig(person_distance_weight=2.0)
+    empty = total_loss(outputs, depth, labels, config, torch.zeros(1, 8, 8, dtype=torch.long))
+    empty["loss"].backward()  # no person: zero, with a gradient
+    assert empty["person_distance"].item() == 0.0
+    instance = torch.zeros(1, 8, 8, dtype=torch.long)
+    instance[0, :4] = 1
+    depth[..., :4, :] = 1.5  # the person is at half the predicted depth
+    losses = total_loss(outputs, depth, labels, config, instance)
+    assert torch.isclose(losses["person_distance"], torch.log(torch.tensor(2.0)))
+    assert torch.isclose(losses["loss"], losses["depth"] + losses["seg"] + 2.0 * losses["person_distance"])
+    with pytest.raises(ValueError, match="instance map"):
+        total_loss(outputs, depth, labels, config)

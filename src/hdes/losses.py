@@ -1,5 +1,5 @@
 """Training losses: smooth L1 (the paper's) or scale-invariant log (SILog) on valid depth, plus
-cross-entropy on segmentation."""
+cross-entropy on segmentation, and optionally a per-person distance term."""
 
 from __future__ import annotations
 
@@ -23,6 +23,7 @@ class LossConfig:
     person_class: int = PERSON_CLASS
     depth_loss: str = "paper"  # "paper" (smooth L1, metres) or "silog"
     silog_lambda: float = 0.5
+    person_distance_weight: float = 0.0  # weight of `person_distance_loss` (0 = off)
 
 
 def depth_loss(pred_m: torch.Tensor, target_m: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
@@ -56,6 +57,28 @@ def silog_loss(pred_m: torch.Tensor, target_m: torch.Tensor, weight: torch.Tenso
     return torch.sqrt((mean_sq - lam * mean * mean).clamp(min=1e-12))
 
 
+def person_distance_loss(pred_m: torch.Tensor, target_m: torch.Tensor, instance: torch.Tensor,
+                         ignore_index: int = IGNORE_INDEX, min_depth_m: float = 1e-3) -> torch.Tensor:
+    """Mean over the ground-truth people of |mean log pred - mean log target| over each person's
+    pixels with target > 0: every person's distance counts once, whatever their size.
+
+    pred_m (B, 1, h, w), target_m (B, 1, H, W) metres; instance (B, H, W) ids (0 background,
+    `ignore_index` unknown), resized to (h, w). Zero (with a gradient) if no person has valid depth.
+    """
+    size = tuple(pred_m.shape[-2:])
+    target = resize_depth(target_m, size)[:, 0]
+    instance = resize_labels(instance, size)
+    person = (target > 0) & (instance > 0) & (instance != ignore_index)
+    if not person.any():
+        return pred_m.sum() * 0.0
+    image = torch.arange(len(instance), device=instance.device).view(-1, 1, 1).expand_as(instance)
+    _, person_index = torch.unique((image * (ignore_index + 1) + instance)[person], return_inverse=True)
+    log_ratio = torch.log(pred_m[:, 0][person].clamp(min=min_depth_m)) - torch.log(target[person])
+    sums = torch.zeros(int(person_index.max()) + 1, device=pred_m.device).index_add(0, person_index, log_ratio)
+    counts = torch.bincount(person_index).to(sums.dtype)
+    return (sums / counts).abs().mean()
+
+
 def seg_loss(logits: torch.Tensor, labels: torch.Tensor, ignore_index: int = IGNORE_INDEX) -> torch.Tensor:
     """Cross-entropy of logits (B, C, h, w) against labels (B, H, W) resized (nearest) to (h, w)."""
     labels = resize_labels(labels, tuple(logits.shape[-2:]))
@@ -69,8 +92,10 @@ def total_loss(
     depth_m: torch.Tensor,
     labels: torch.Tensor,
     config: LossConfig = LossConfig(),
+    instance: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
-    """{"loss", "depth", "seg"} for a model's outputs against depth (B, 1, H, W) m and labels (B, H, W)."""
+    """{"loss", "depth", "seg"} for a model's outputs against depth (B, 1, H, W) m and labels (B, H, W);
+    plus "person_distance" when `config.person_distance_weight` is set, which needs instance (B, H, W)."""
     weight = None
     if config.person_depth_weight:
         person = resize_labels(labels, tuple(outputs["depth"].shape[-2:])) == config.person_class
@@ -82,4 +107,10 @@ def total_loss(
     else:
         raise ValueError(f"unknown depth loss {config.depth_loss!r}; choose paper or silog")
     seg = seg_loss(outputs["seg"], labels, config.ignore_index)
-    return {"loss": config.depth_weight * depth + config.seg_weight * seg, "depth": depth, "seg": seg}
+    losses = {"loss": config.depth_weight * depth + config.seg_weight * seg, "depth": depth, "seg": seg}
+    if config.person_distance_weight:
+        if instance is None:
+            raise ValueError("the person distance loss needs the instance map")
+        losses["person_distance"] = person_distance_loss(outputs["depth"], depth_m, instance, config.ignore_index)
+        losses["loss"] = losses["loss"] + config.person_distance_weight * losses["person_distance"]
+    return losses

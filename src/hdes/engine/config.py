@@ -88,6 +88,8 @@ class TrainConfig:
     depth_loss: str = _opt("paper", "depth loss: paper (smooth L1 in metres) or silog (scale-invariant log, "
                                     "lambda --silog-lambda)", choices=DEPTH_LOSSES)
     silog_lambda: float = _opt(0.5, "SILog's variance weight lambda")
+    person_distance_weight: float = _opt(0.0, "weight of a loss on each person's mean log depth error "
+                                              "(every person counts once; 0: off)")
     canonical_focal_ratio: float | None = _opt(
         None, "train in a canonical camera of focal length RATIO x image width (depth targets scaled by "
               "f_canonical / f; Kinect v1 is 0.809); default: metric depth as the paper")

@@ -197,9 +197,10 @@ def train_step(state: TrainState, batch: dict, config: TrainConfig, loss_config:
     scale = batch["depth_scale"].to(runtime.device, non_blocking=True).view(-1, 1, 1, 1)
     depth = batch["depth"].to(runtime.device, non_blocking=True) / scale
     labels = batch["labels"].to(runtime.device, non_blocking=True)
+    instance = batch["instance"].to(runtime.device, non_blocking=True)
     with _autocast(config, runtime.device):
         outputs = state.model(image)
-    losses = total_loss({k: v.float() for k, v in outputs.items()}, depth, labels, loss_config)
+    losses = total_loss({k: v.float() for k, v in outputs.items()}, depth, labels, loss_config, instance)
     if not torch.isfinite(losses["loss"]):
         raise FloatingPointError(f"loss became {losses['loss'].item()} at step {state.global_step}; "
                                  f"lower --lr or use --precision fp32")
@@ -243,7 +244,8 @@ def train_one_epoch(state: TrainState, config: TrainConfig, loaders: tuple, runt
     """The rest of the current epoch; False when `stop_after_steps` ended it early (checkpointed)."""
     train_loader, train_set, sampler, val_loader = loaders
     loss_config = LossConfig(config.depth_weight, config.seg_weight, person_depth_weight=config.person_depth_weight,
-                             depth_loss=config.depth_loss, silog_lambda=config.silog_lambda)
+                             depth_loss=config.depth_loss, silog_lambda=config.silog_lambda,
+                             person_distance_weight=config.person_distance_weight)
     train_set.set_epoch(state.epoch)
     sampler.set_epoch(state.epoch, state.step_in_epoch)
     state.model.train()
