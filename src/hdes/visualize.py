@@ -26,22 +26,40 @@ def _turbo(x: np.ndarray) -> np.ndarray:
     return (np.clip(rgb, 0, 1) * 255).astype(np.uint8)
 
 
+#: Turbo at 256 levels, near (index 255) red, far (index 1) blue; index 0 is black (invalid depth)
+DEPTH_COLOURS = np.concatenate([np.zeros((1, 3), np.uint8), _turbo(np.linspace(0.0, 1.0, 255))])
+_CYCLE = len(INSTANCE_COLOURS) - 1  # instance colours, reused in turn
+_GREY = len(INSTANCE_COLOURS)  # the overlay colour index of 255 (ignore)
+_OVERLAY_COLOURS = np.concatenate([INSTANCE_COLOURS, [(128, 128, 128)]]).astype(np.uint8)
+
+
 def colorize_depth(depth_m: np.ndarray, max_depth_m: float = MAX_DEPTH_M) -> np.ndarray:
-    """(H, W) metres -> (H, W, 3) uint8, near = red, far = blue; 0 (invalid) is black."""
-    rgb = _turbo(1.0 - np.asarray(depth_m, np.float32) / max_depth_m)
-    rgb[~(np.asarray(depth_m) > 0)] = 0
-    return rgb
+    """(H, W) metres -> (H, W, 3) uint8 in 255 Turbo levels, near = red, far = blue; 0 (invalid,
+    NaN or negative) is black."""
+    depth = np.asarray(depth_m, np.float32)
+    valid = depth > 0
+    level = np.clip(1.0 + 254.0 * (1.0 - depth / max_depth_m), 1.0, 255.0)
+    return DEPTH_COLOURS[np.where(valid, np.rint(level), 0).astype(np.uint8)]
+
+
+def overlay_colour_index(instance: np.ndarray) -> np.ndarray:
+    """(H, W) instance ids -> indices into the overlay colours: 0 background, 1..9 instance colours
+    (cycling), 10 grey for 255 (ignore)."""
+    ids = np.asarray(instance).astype(np.int64)
+    return np.where(ids == 255, _GREY, np.where(ids > 0, (ids - 1) % _CYCLE + 1, 0)).astype(np.uint8)
 
 
 def overlay_instances(rgb: np.ndarray, instance: np.ndarray, alpha: float = 0.5) -> np.ndarray:
-    """Blend instance colours over an RGB image where instance > 0 (255 = ignore, shown grey)."""
-    out = rgb.copy()
-    ids = np.asarray(instance)
-    person = (ids > 0) & (ids != 255)
-    colours = INSTANCE_COLOURS[(ids[person].astype(np.int64) - 1) % (len(INSTANCE_COLOURS) - 1) + 1]
-    out[person] = ((1 - alpha) * rgb[person] + alpha * colours).astype(np.uint8)
-    out[ids == 255] = (0.5 * rgb[ids == 255] + 64).astype(np.uint8)
-    return out
+    """Blend instance colours over an (H, W, 3) uint8 RGB image where instance > 0 (255 = ignore,
+    shown grey); instance (h, w) ids at any resolution, brought to (H, W) nearest-neighbour."""
+    h, w = rgb.shape[:2]
+    index = overlay_colour_index(instance)
+    colour, mask = _OVERLAY_COLOURS[index], (index > 0).astype(np.uint8)
+    if index.shape != (h, w):  # colour the small map, then upsample: cheaper than per frame pixel
+        colour = cv2.resize(colour, (w, h), interpolation=cv2.INTER_NEAREST)
+        mask = cv2.resize(mask, (w, h), interpolation=cv2.INTER_NEAREST)
+    blended = cv2.addWeighted(rgb, 1.0 - alpha, colour, alpha, 0.0)
+    return cv2.copyTo(blended, mask, rgb.copy())
 
 
 def grid(rows: list[list[np.ndarray]], labels: list[str] | None = None, pad: int = 2) -> np.ndarray:
@@ -74,18 +92,15 @@ def annotate(rgb: np.ndarray, depth_m: np.ndarray, instances: np.ndarray, people
     boxes in frame pixels. Returns (H, 2W, 3) uint8 RGB.
     """
     h, w = rgb.shape[:2]
-    if instances.shape != (h, w):
-        instances = cv2.resize(instances.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
     colour_of = np.zeros(max(int(instances.max()), max((p.id for p in people), default=0)) + 1, np.int64)
     for person in people:  # a person keeps its colour over frames: the track's
-        colour_of[person.id] = person.track_id or person.id
+        colour_of[person.id] = ((person.track_id or person.id) - 1) % _CYCLE + 1
     left = overlay_instances(rgb, colour_of[instances])
     right = cv2.resize(colorize_depth(depth_m, max_depth_m), (w, h), interpolation=cv2.INTER_NEAREST)
     scale = max(0.35, h / 600)
     for person in people:
         x0, y0, x1, y1 = person.bbox
-        colour = (255, 0, 0) if person.too_close else tuple(int(c) for c in INSTANCE_COLOURS[
-            (colour_of[person.id] - 1) % (len(INSTANCE_COLOURS) - 1) + 1])
+        colour = (255, 0, 0) if person.too_close else tuple(int(c) for c in INSTANCE_COLOURS[colour_of[person.id]])
         for panel in (left, right):
             cv2.rectangle(panel, (x0, y0), (x1 - 1, y1 - 1), colour, 2 if person.too_close else 1)
         name = f"#{person.track_id}" if person.track_id is not None else f"{person.id}:"
