@@ -22,7 +22,7 @@ PERSON_HEIGHT_M = 1.70
 #: seeds 9200-9219, mounting known; not the clips docs/BENCHMARKS.md reports) with the shipped weights
 #: and PeopleConfig's defaults. They belong to those weights' masks and depth: after training new ones,
 #: re-measure with `benchmarks/tracking_fusion.py --clips 20 --first-seed 9200 --no-demo`.
-SOURCE_REL_SIGMA = {"network": 0.114, "ground_plane": 0.054, "height_prior": 0.204}
+SOURCE_REL_SIGMA = {"network": 0.114, "ground_plane": 0.071, "height_prior": 0.176}
 
 
 @dataclass(frozen=True)
