@@ -31,6 +31,8 @@ VARIANTS = {
     "SILog + person x3": dict(depth_loss="silog", person_depth_weight=2.0),
     "SILog + person x3 + person distance": dict(depth_loss="silog", person_depth_weight=2.0,
                                                 person_distance_weight=1.0),
+    "SILog + person x3 + person distance x3": dict(depth_loss="silog", person_depth_weight=2.0,
+                                                   person_distance_weight=3.0),
 }
 
 
