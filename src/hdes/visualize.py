@@ -42,11 +42,16 @@ def colorize_depth(depth_m: np.ndarray, max_depth_m: float = MAX_DEPTH_M) -> np.
     return DEPTH_COLOURS[np.where(valid, np.rint(level), 0).astype(np.uint8)]
 
 
+def _cycled(ids):
+    """Instance ids >= 1 -> instance colour indices 1.._CYCLE, reused in turn (ints or arrays)."""
+    return (ids - 1) % _CYCLE + 1
+
+
 def overlay_colour_index(instance: np.ndarray) -> np.ndarray:
     """(H, W) instance ids -> indices into the overlay colours: 0 background, 1..9 instance colours
     (cycling), 10 grey for 255 (ignore)."""
     ids = np.asarray(instance).astype(np.int64)
-    return np.where(ids == 255, _GREY, np.where(ids > 0, (ids - 1) % _CYCLE + 1, 0)).astype(np.uint8)
+    return np.where(ids == 255, _GREY, np.where(ids > 0, _cycled(ids), 0)).astype(np.uint8)
 
 
 def overlay_instances(rgb: np.ndarray, instance: np.ndarray, alpha: float = 0.5) -> np.ndarray:
@@ -94,7 +99,7 @@ def annotate(rgb: np.ndarray, depth_m: np.ndarray, instances: np.ndarray, people
     h, w = rgb.shape[:2]
     colour_of = np.zeros(max(int(instances.max()), max((p.id for p in people), default=0)) + 1, np.int64)
     for person in people:  # a person keeps its colour over frames: the track's
-        colour_of[person.id] = ((person.track_id or person.id) - 1) % _CYCLE + 1
+        colour_of[person.id] = _cycled(person.track_id or person.id)
     left = overlay_instances(rgb, colour_of[instances])
     right = cv2.resize(colorize_depth(depth_m, max_depth_m), (w, h), interpolation=cv2.INTER_NEAREST)
     scale = max(0.35, h / 600)

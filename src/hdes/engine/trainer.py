@@ -197,7 +197,8 @@ def train_step(state: TrainState, batch: dict, config: TrainConfig, loss_config:
     scale = batch["depth_scale"].to(runtime.device, non_blocking=True).view(-1, 1, 1, 1)
     depth = batch["depth"].to(runtime.device, non_blocking=True) / scale
     labels = batch["labels"].to(runtime.device, non_blocking=True)
-    instance = batch["instance"].to(runtime.device, non_blocking=True)
+    instance = (batch["instance"].to(runtime.device, non_blocking=True)  # only the person distance loss reads it
+                if loss_config.person_distance_weight else None)
     with _autocast(config, runtime.device):
         outputs = state.model(image)
     losses = total_loss({k: v.float() for k, v in outputs.items()}, depth, labels, loss_config, instance)
