@@ -24,15 +24,16 @@ from hdes.engine.config import TrainConfig, resolve_recipe
 from hdes.engine.evaluate import format_table, run_evaluation
 from hdes.engine.trainer import train
 
+STAGE5 = dict(depth_loss="silog", person_depth_weight=2.0, person_distance_weight=1.0)  # the shipped recipe's loss
 VARIANTS = {
     "paper (smooth L1)": dict(depth_loss="paper", person_depth_weight=0.0),
     "paper + person x3": dict(depth_loss="paper", person_depth_weight=2.0),
     "SILog": dict(depth_loss="silog", person_depth_weight=0.0),
     "SILog + person x3": dict(depth_loss="silog", person_depth_weight=2.0),
-    "SILog + person x3 + person distance": dict(depth_loss="silog", person_depth_weight=2.0,
-                                                person_distance_weight=1.0),
-    "SILog + person x3 + person distance x3": dict(depth_loss="silog", person_depth_weight=2.0,
-                                                   person_distance_weight=3.0),
+    "SILog + person x3 + person distance": STAGE5,
+    "SILog + person x3 + person distance x3": {**STAGE5, "person_distance_weight": 3.0},
+    "stage 5 + CE at label size": {**STAGE5, "seg_at_label_size": True},
+    "stage 5 + CE at label size + person IoU": {**STAGE5, "seg_at_label_size": True, "person_iou_weight": 1.0},
 }
 
 

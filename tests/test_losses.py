@@ -1,7 +1,8 @@
 import pytest
 import torch
 
-from hdes.losses import LossConfig, depth_loss, person_distance_loss, seg_loss, silog_loss, total_loss
+from hdes.losses import (LossConfig, depth_loss, person_distance_loss, seg_loss, silog_loss, soft_person_iou_loss,
+                         total_loss)
 from hdes.resample import resize_depth, resize_labels
 
 
@@ -122,3 +123,35 @@ def test_person_distance_loss_in_total_loss():
     assert torch.isclose(losses["loss"], losses["depth"] + losses["seg"] + 2.0 * losses["person_distance"])
     with pytest.raises(ValueError, match="instance map"):
         total_loss(outputs, depth, labels, config)
+
+
+def test_soft_person_iou_loss_scores_known_pixels_only():
+    labels = torch.tensor([[[1, 1, 0, 255]]])
+    logits = torch.zeros(1, 2, 1, 4)
+    logits[:, 1, :, :2], logits[:, 0, :, 2:] = 20.0, 20.0  # sure and right; the unknown pixel says background
+    assert soft_person_iou_loss(logits, labels).item() < 1e-6
+    logits[0, :, 0, 3] = torch.tensor([0.0, 20.0])  # the unknown pixel now says person: still not counted
+    assert soft_person_iou_loss(logits, labels).item() < 1e-6
+    logits[0, :, 0, 2] = torch.tensor([0.0, 20.0])  # a background pixel says person: IoU 2 / 3
+    assert torch.isclose(soft_person_iou_loss(logits, labels), torch.tensor(1 / 3), atol=1e-6)
+    background = torch.tensor([20.0, 0.0]).view(1, 2, 1, 1).repeat(1, 1, 1, 4).requires_grad_()
+    empty = soft_person_iou_loss(background, torch.zeros(1, 1, 4, dtype=torch.long))
+    empty.backward()  # nothing is person on either side: zero, with a gradient
+    assert empty.item() == 0.0
+
+
+def test_seg_loss_at_label_size_scores_the_upsampled_logits():
+    """A boundary between output cells is only right at the labels' size when the logits are upsampled."""
+    logits = torch.zeros(1, 2, 1, 2)
+    logits[0, 1] = torch.tensor([[-10.0, 10.0]])  # background left, person right
+    labels = torch.tensor([[[0, 0, 1, 1]]])
+    outputs = {"depth": torch.ones(1, 1, 1, 2), "seg": logits}
+    depth = torch.ones(1, 1, 1, 4)
+    shrunk = total_loss(outputs, depth, labels)["seg"]
+    upsampled = total_loss(outputs, depth, labels, LossConfig(seg_at_label_size=True))["seg"]
+    expected = torch.nn.functional.cross_entropy(
+        torch.nn.functional.interpolate(logits, size=(1, 4), mode="bilinear", align_corners=False), labels)
+    assert torch.isclose(upsampled, expected)
+    assert not torch.isclose(upsampled, shrunk)
+    with_iou = total_loss(outputs, depth, labels, LossConfig(seg_at_label_size=True, person_iou_weight=0.5))
+    assert torch.isclose(with_iou["loss"], with_iou["depth"] + with_iou["seg"] + 0.5 * with_iou["person_iou"])

@@ -1,5 +1,5 @@
 """Training losses: smooth L1 (the paper's) or scale-invariant log (SILog) on valid depth, plus
-cross-entropy on segmentation, and optionally a per-person distance term."""
+cross-entropy on segmentation, and optionally a per-person distance term and a soft person IoU term."""
 
 from __future__ import annotations
 
@@ -24,6 +24,8 @@ class LossConfig:
     depth_loss: str = "paper"  # "paper" (smooth L1, metres) or "silog"
     silog_lambda: float = 0.5
     person_distance_weight: float = 0.0  # weight of `person_distance_loss` (0 = off)
+    seg_at_label_size: bool = False  # cross-entropy on logits upsampled to the labels (False: labels shrunk)
+    person_iou_weight: float = 0.0  # weight of `soft_person_iou_loss` (0 = off)
 
 
 def depth_loss(pred_m: torch.Tensor, target_m: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
@@ -87,6 +89,20 @@ def seg_loss(logits: torch.Tensor, labels: torch.Tensor, ignore_index: int = IGN
     return F.cross_entropy(logits, labels.long(), ignore_index=ignore_index)
 
 
+def soft_person_iou_loss(logits: torch.Tensor, labels: torch.Tensor, person_class: int = PERSON_CLASS,
+                         ignore_index: int = IGNORE_INDEX) -> torch.Tensor:
+    """1 - soft IoU of the person class over the batch's known pixels: sum(p y) / sum(p + y - p y), with
+    p the softmax person probability of logits (B, C, h, w) and y the person indicator of labels
+    (B, h, w) (same size). Pooled over the batch, as People IoU is over a set. Zero (with a gradient)
+    if the batch has no person pixel and no known pixel predicted person."""
+    known = labels != ignore_index
+    prob = torch.softmax(logits, dim=1)[:, person_class][known]
+    truth = (labels[known] == person_class).to(prob.dtype)
+    intersection = (prob * truth).sum()
+    union = (prob + truth).sum() - intersection
+    return 1.0 - intersection / union if union > 1e-6 else logits.sum() * 0.0
+
+
 def total_loss(
     outputs: dict[str, torch.Tensor],
     depth_m: torch.Tensor,
@@ -95,7 +111,8 @@ def total_loss(
     instance: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """{"loss", "depth", "seg"} for a model's outputs against depth (B, 1, H, W) m and labels (B, H, W);
-    plus "person_distance" when `config.person_distance_weight` is set, which needs instance (B, H, W)."""
+    plus "person_distance" when `config.person_distance_weight` is set, which needs instance (B, H, W),
+    and "person_iou" when `config.person_iou_weight` is set."""
     weight = None
     if config.person_depth_weight:
         person = resize_labels(labels, tuple(outputs["depth"].shape[-2:])) == config.person_class
@@ -106,8 +123,16 @@ def total_loss(
         depth = depth_loss(outputs["depth"], depth_m, weight)
     else:
         raise ValueError(f"unknown depth loss {config.depth_loss!r}; choose paper or silog")
-    seg = seg_loss(outputs["seg"], labels, config.ignore_index)
+    logits = outputs["seg"]
+    if config.seg_at_label_size and tuple(logits.shape[-2:]) != tuple(labels.shape[-2:]):
+        # bilinear, as evaluation and `hdes run` bring the output to the frame
+        logits = F.interpolate(logits, size=tuple(labels.shape[-2:]), mode="bilinear", align_corners=False)
+    seg = seg_loss(logits, labels, config.ignore_index)
     losses = {"loss": config.depth_weight * depth + config.seg_weight * seg, "depth": depth, "seg": seg}
+    if config.person_iou_weight:
+        losses["person_iou"] = soft_person_iou_loss(logits, resize_labels(labels, tuple(logits.shape[-2:])),
+                                                    config.person_class, config.ignore_index)
+        losses["loss"] = losses["loss"] + config.person_iou_weight * losses["person_iou"]
     if config.person_distance_weight:
         if instance is None:
             raise ValueError("the person distance loss needs the instance map")

@@ -90,6 +90,10 @@ class TrainConfig:
     silog_lambda: float = _opt(0.5, "SILog's variance weight lambda")
     person_distance_weight: float = _opt(0.0, "weight of a loss on each person's mean log depth error "
                                               "(every person counts once; 0: off)")
+    seg_at_label_size: bool = _opt(False, "segmentation loss on the logits bilinearly upsampled to the labels' "
+                                          "size, as they are scored (default: labels shrunk to the output, "
+                                          "nearest, as the paper)")
+    person_iou_weight: float = _opt(0.0, "weight of a soft person-IoU loss over each batch (0: off)")
     canonical_focal_ratio: float | None = _opt(
         None, "train in a canonical camera of focal length RATIO x image width (depth targets scaled by "
               "f_canonical / f; Kinect v1 is 0.809); default: metric depth as the paper")

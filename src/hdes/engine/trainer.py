@@ -246,7 +246,8 @@ def train_one_epoch(state: TrainState, config: TrainConfig, loaders: tuple, runt
     train_loader, train_set, sampler, val_loader = loaders
     loss_config = LossConfig(config.depth_weight, config.seg_weight, person_depth_weight=config.person_depth_weight,
                              depth_loss=config.depth_loss, silog_lambda=config.silog_lambda,
-                             person_distance_weight=config.person_distance_weight)
+                             person_distance_weight=config.person_distance_weight,
+                             seg_at_label_size=config.seg_at_label_size, person_iou_weight=config.person_iou_weight)
     train_set.set_epoch(state.epoch)
     sampler.set_epoch(state.epoch, state.step_in_epoch)
     state.model.train()
