@@ -1,4 +1,5 @@
-"""Short ablation of the loss: which one ships, by its effect on person distance error and People IoU.
+"""Short ablation of the loss (and of model options): which one ships, by its effect on person
+distance error and People IoU.
 
     python benchmarks/loss_ablation.py --like runs/v4-hdesnet --init checkpoints/hdesnet_latest_fp32.safetensors \\
         --steps 300 --eval-data runs/selection-cad60-scenes runs/selection-epfl-scenes --out docs/loss_ablation.json
@@ -34,6 +35,9 @@ VARIANTS = {
     "SILog + person x3 + person distance x3": {**STAGE5, "person_distance_weight": 3.0},
     "stage 5 + CE at label size": {**STAGE5, "seg_at_label_size": True},
     "stage 5 + CE at label size + person IoU": {**STAGE5, "seg_at_label_size": True, "person_iou_weight": 1.0},
+    # a model option, not a loss: the stride-2 refinement of the segmentation, grown from --init
+    "stage 6 loss + refine": {**STAGE5, "seg_at_label_size": True, "person_iou_weight": 1.0,
+                              "model_options": {"refine": True}},
 }
 
 

@@ -134,6 +134,29 @@ def test_without_aspp_and_fusion():
         assert torch.allclose(fused(image)["seg"], unfused(image)["seg"])
 
 
+def test_refined_model_grows_from_unrefined_weights():
+    """--init from weights without the refinement: every old tensor loads, the new layers start at a
+    zero residual (the same outputs), and they do learn; a plain load still says what does not fit."""
+    from hdes.engine.checkpoint import CheckpointError, load_weights
+
+    torch.manual_seed(0)
+    plain = models.build("hdesnet").eval()
+    refined = models.build("hdesnet", refine=True).eval()
+    checkpoint = {"model": plain.state_dict(), "config": {"model": "hdesnet", "model_options": {}}, "path": "w.pt"}
+    with pytest.raises(CheckpointError, match="w.pt: weights do not fit hdesnet\\(refine=True\\)"):
+        load_weights(refined, checkpoint, "hdesnet", {"refine": True})
+    load_weights(refined, checkpoint, "hdesnet", {"refine": True}, grow=True)
+    image = torch.rand(2, 3, 64, 96)
+    with torch.no_grad():
+        before, after = plain(image), refined(image)
+    assert after["seg"].shape == (2, 2, 32, 48)
+    assert torch.equal(before["seg"], after["seg"]) and torch.equal(before["depth"], after["depth"])
+    refined.train()
+    labels = torch.randint(0, 2, (2, 32, 48))
+    total_loss(refined(image), torch.rand(2, 1, 32, 48) + 1, labels)["loss"].backward()
+    assert refined.refine_seg[-1].weight.grad.abs().sum() > 0
+
+
 @pytest.mark.parametrize("backbone", models.BACKBONES)
 @pytest.mark.parametrize("output_stride", [16, 32])
 def test_backbones_and_output_stride(backbone, output_stride):

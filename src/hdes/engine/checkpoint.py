@@ -86,13 +86,19 @@ def model_spec(checkpoint: dict) -> tuple[str, dict]:
     return config["model"], dict(config.get("model_options", {}))
 
 
-def load_weights(model: nn.Module, checkpoint: dict, name: str, options: dict) -> None:
-    """Load the checkpoint's model weights into `model` (built as name(**options)), or explain the mismatch."""
+def load_weights(model: nn.Module, checkpoint: dict, name: str, options: dict, *, grow: bool = False) -> None:
+    """Load the checkpoint's model weights into `model` (built as name(**options)), or explain the mismatch.
+
+    grow: the checkpoint may lack the model's `grown_modules` (layers an option adds), which then
+    keep their initial weights; every other tensor must still fit."""
     saved_name, saved_options = model_spec(checkpoint)
     path = checkpoint.get("path", "checkpoint")
     if saved_name != name:
         raise CheckpointError(f"{path}: holds a {saved_name!r} model, not {name!r}; pass --model {saved_name}")
     state = checkpoint["model"]
+    grown = tuple(f"{module}." for module in getattr(model, "grown_modules", ()))
+    if grow and grown:
+        state = {**{k: v for k, v in model.state_dict().items() if k.startswith(grown) and k not in state}, **state}
     try:
         model.load_state_dict(state)
     except RuntimeError:

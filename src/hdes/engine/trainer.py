@@ -164,7 +164,7 @@ def restore(config: TrainConfig, runtime: Runtime, checkpoint: dict | None, step
     torch.manual_seed(config.seed)
     model = build(config.model, **config.model_options)
     if config.init and checkpoint is None:
-        load_weights(model, load_checkpoint(Path(config.init)), config.model, config.model_options)
+        load_weights(model, load_checkpoint(Path(config.init)), config.model, config.model_options, grow=True)
     if config.sync_bn:
         if runtime.device.type != "cuda":
             raise ValueError("--sync-bn needs CUDA (SyncBatchNorm has no CPU kernel)")

@@ -27,6 +27,9 @@ class DepthSegNet(nn.Module):
 
     #: Smallest input side accepted (pixels).
     min_size: int = 32
+    #: Submodules that only some options build and that start as initialised when the weights a run
+    #: starts from (`hdes train --init`) lack them.
+    grown_modules: tuple[str, ...] = ()
 
     def __init__(self, num_classes: int, *, input_multiple: int, output_stride: int):
         super().__init__()

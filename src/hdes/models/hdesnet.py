@@ -5,6 +5,12 @@
       ─ 2× DWSep 3×3 → 96 ─┬─ seg branch:   DWSep 3×3 → s ──────── 1×1 → classes ─┐
                            └─ depth branch: DWSep 3×3 → d (+ s if fuse) ─ 1×1 → 1 ──┴─ upsample ×2
       → depth (B,1,H/2,W/2) metres, seg (B,classes,H/2,W/2) logits
+
+With refine=True (beyond the paper) the segmentation logits, which the decoder computes at stride 4,
+get a residual at stride 2 from the image itself, so that person edges can follow image edges:
+    RGB ─ 3×3 conv s2 → 16 ─┬─ concat upsampled logits ─ 2× DWSep 3×3 → 32 ─ 1×1 → classes (+ logits)
+The residual's last layer starts at zero: a refined model grown from unrefined weights (`hdes
+train --init`) starts out predicting exactly what they did.
 """
 
 from __future__ import annotations
@@ -18,9 +24,14 @@ from .base import DepthSegNet, depth_output_conv, upsample_to
 from .blocks import DepthwiseSeparable, conv_bn_act
 from .registry import register
 
+REFINE_IMAGE_CHANNELS = 16  # image features of the refinement at stride 2
+REFINE_CHANNELS = 32
+
 
 class HDESNet(DepthSegNet):
     """HDES-Net. Output at half the input resolution; inputs padded to a multiple of 4."""
+
+    grown_modules = ("refine_image", "refine_seg")  # option-only layers that --init weights may lack
 
     def __init__(
         self,
@@ -32,6 +43,7 @@ class HDESNet(DepthSegNet):
         fuse: bool = True,
         output_stride: int = 32,
         channels: int = 96,
+        refine: bool = False,
     ):
         super().__init__(num_classes, input_multiple=4, output_stride=2)
         self.backbone = build_backbone(backbone, width_mult=width_mult, output_stride=output_stride)
@@ -48,6 +60,16 @@ class HDESNet(DepthSegNet):
         self.depth_features = DepthwiseSeparable(channels, channels)
         self.seg_out = nn.Conv2d(channels, num_classes, 1)
         self.depth_out = depth_output_conv(channels)
+        if refine:
+            self.refine_image = conv_bn_act(3, REFINE_IMAGE_CHANNELS, 3, stride=2)
+            self.refine_seg = nn.Sequential(
+                DepthwiseSeparable(REFINE_IMAGE_CHANNELS + num_classes, REFINE_CHANNELS),
+                DepthwiseSeparable(REFINE_CHANNELS, REFINE_CHANNELS),
+                nn.Conv2d(REFINE_CHANNELS, num_classes, 1),
+            )
+            nn.init.zeros_(self.refine_seg[-1].weight)
+            nn.init.zeros_(self.refine_seg[-1].bias)
+        self.refine = refine
 
     def predict(self, x: torch.Tensor) -> torch.Tensor:
         low, high = self.backbone(x)
@@ -58,7 +80,12 @@ class HDESNet(DepthSegNet):
         if self.fuse:
             depth = depth + seg
         joint = torch.cat([self.depth_out(depth), self.seg_out(seg)], dim=1)
-        return upsample_to(joint, (2 * joint.shape[-2], 2 * joint.shape[-1]))
+        joint = upsample_to(joint, (2 * joint.shape[-2], 2 * joint.shape[-1]))
+        if self.refine:
+            logits = joint[:, 1:]
+            residual = self.refine_seg(torch.cat([self.refine_image(x), logits], dim=1))
+            joint = torch.cat([joint[:, :1], logits + residual], dim=1)
+        return joint
 
 
 @register("hdesnet")
@@ -71,18 +98,20 @@ def hdesnet(
     fuse: bool = True,
     output_stride: int = 32,
     channels: int = 96,
+    refine: bool = False,
 ) -> HDESNet:
     """HDES-Net; the defaults are the paper's optimized configuration.
 
     aspp: "optimized" (paper text), "original" (1, 3, 6, 9 + pooling), "released" (authors' code)
     or None (w/o ASPP). fuse: add semantic-branch features into the depth branch.
     backbone: mobilenet_v1, mobilenet_v2, resnet18, resnet50 or vgg16. output_stride: 32 or 16.
+    refine: a stride-2 refinement of the segmentation from the image (not in the paper).
     """
     return HDESNet(num_classes, backbone=backbone, width_mult=width_mult, aspp=aspp, fuse=fuse,
-                   output_stride=output_stride, channels=channels)
+                   output_stride=output_stride, channels=channels, refine=refine)
 
 
-#: The paper's ablations and backbone variants, as options of `hdesnet`.
+#: The paper's ablations and backbone variants, and this project's refinement, as options of `hdesnet`.
 VARIANTS: dict[str, dict[str, object]] = {
     "hdesnet": {},
     "hdesnet-no-aspp": {"aspp": None},
@@ -94,4 +123,5 @@ VARIANTS: dict[str, dict[str, object]] = {
     "hdesnet-resnet18": {"backbone": "resnet18"},
     "hdesnet-resnet50": {"backbone": "resnet50"},
     "hdesnet-vgg16": {"backbone": "vgg16"},
+    "hdesnet-refine": {"refine": True},
 }
