@@ -6,8 +6,10 @@
   place): a fresh machine continues with `hdes train --init` from it.
 - src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt (or
   RUN/last.pt with --candidate last: a short, noisy validation split can pick a mid-schedule
-  step as best while the annealed last step is better on the selection sets), only if it
-  beats the committed weights by --metric without a lower People IoU on both selection sets:
+  step as best while the annealed last step is better on the selection sets), only if on both
+  selection sets it beats the committed weights by --metric without a lower People IoU, or
+  (since sitting 6, set before stage 7 was trained) it is worse by --metric by at most
+  --tolerance while its People IoU is higher by at least --iou-margin. The selection sets:
   200 fresh CAD-60-like and 200 EPFL-like scenes at native resolution, one scene per frame
   (seeds 8000 and 8001: not the model card's test seeds 9000+, so the test sets never choose
   the weights). RUN's own validation split is scored and printed too, but does not decide: a
@@ -48,6 +50,11 @@ def main() -> None:
     parser.add_argument("run", type=Path)
     parser.add_argument("--metric", default="person_distance_rel", choices=list(VAL_METRICS))
     parser.add_argument("--candidate", default="best", choices=("best", "last"), help="RUN/best.pt or RUN/last.pt")
+    parser.add_argument("--tolerance", type=float, default=0.005,
+                        help="how much worse by --metric, in its units, a candidate with better masks may be "
+                             "(default: %(default)s, half a point of the relative distance error)")
+    parser.add_argument("--iou-margin", type=float, default=0.02,
+                        help="the People IoU gain that buys --tolerance (default: %(default)s, 2 points)")
     args = parser.parse_args()
     save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
     print(f"wrote {LATEST}")
@@ -66,8 +73,10 @@ def main() -> None:
         for label, (data, split, decides) in sets.items():
             new, old = score(candidate, data, split), score(default_model_path(), data, split)
             if decides:
-                wins = (new[args.metric] > old[args.metric]) if higher else (new[args.metric] < old[args.metric])
-                better = better and wins and new["people_iou"] >= old["people_iou"]
+                gain = (new[args.metric] - old[args.metric]) * (1 if higher else -1)  # > 0: the candidate is better
+                iou_gain = new["people_iou"] - old["people_iou"]
+                wins = (gain > 0 and iou_gain >= 0) or (gain >= -args.tolerance and iou_gain >= args.iou_margin)
+                better = better and wins
             for name, results in (("committed", old), ("candidate", new)):
                 print(f"{name}: {args.metric} {results[args.metric]:.4f}, People IoU {results['people_iou']:.4f}, "
                       f"RMSE {results['rmse']:.4f} m on {label}")
@@ -75,7 +84,9 @@ def main() -> None:
         save_weights(default_model_path(), chosen)
         print(f"wrote {default_model_path()} (step {chosen.get('global_step')})")
     else:
-        print("the committed weights stay: the candidate does not beat them on both selection sets")
+        print("the committed weights stay: the candidate does not beat them on both selection sets "
+              f"(--metric better with no lower People IoU, or at most {args.tolerance} worse with People IoU "
+              f"{args.iou_margin} higher)")
 
 
 if __name__ == "__main__":
