@@ -10,15 +10,17 @@
 # into a mirrored canvas, so that people 10-30 px tall at the input are common.
 # Stage 5 added 16 000 frames (v5 sets) and the person distance loss (each person's mean log depth
 # error; benchmarks/loss_ablation.py chose it), 3 epochs from stage 4.
-# Stage 6 (this script) adds 4000 frames of the robot preset (90° camera, 320x240) and scores the
-# segmentation at the labels' size with a soft person-IoU term (the ablation chose it), 3 epochs
-# from stage 5.
-# At the end: bash scripts/check_stage.sh runs/v6-hdesnet stage6 last (release checks), then commit.
+# Stage 6 added 4000 frames of the robot preset (90° camera, 320x240) and scored the segmentation
+# at the labels' size with a soft person-IoU term (the ablation chose it), 3 epochs from stage 5;
+# its masks were better, its distances not, and it was not shipped.
+# Stage 7 (this script) adds 12 000 CAD-60-like frames (v7 set) and the stride-2 refinement of the
+# segmentation (--model-option refine=true, grown from the stage-6 fp32 weights), 3 epochs.
+# At the end: bash scripts/check_stage.sh runs/v7-hdesnet stage7 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v6-hdesnet}
+RUN=${RUN:-$RUNS/v7-hdesnet}
 # where the stage starts: the latest fp32 weights committed by the last sitting, else the v1 weights
 INIT=${INIT:-checkpoints/hdesnet_latest_fp32.safetensors}
 [ -f "$INIT" ] || INIT=src/hdes/weights/hdesnet_cad60.safetensors
@@ -31,13 +33,14 @@ $HDES data synth --out $RUNS/data/v2-train --preset cad60 --frames 8824 --width 
 $HDES data synth --out $RUNS/data/v5-cad60 --preset cad60 --frames 12000 --workers 2 --seed 302
 $HDES data synth --out $RUNS/data/v5-epfl --preset epfl --frames 4000 --width 256 --height 212 --workers 2 --seed 303
 $HDES data synth --out $RUNS/data/v6-robot --preset robot --frames 4000 --width 320 --height 240 --workers 2 --seed 304
+$HDES data synth --out $RUNS/data/v7-cad60 --preset cad60 --frames 12000 --workers 2 --seed 305
 bash scripts/install_real_photos.sh
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
-  $HDES train --model hdesnet --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
-    $RUNS/data/v5-cad60 $RUNS/data/v5-epfl $RUNS/data/v6-robot \
+  $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
+    $RUNS/data/v5-cad60 $RUNS/data/v5-epfl $RUNS/data/v6-robot $RUNS/data/v7-cad60 \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-3} --batch-size 16 --lr ${LR:-4e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 1 \
     --seg-at-label-size --person-iou-weight 1 \
