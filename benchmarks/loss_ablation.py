@@ -26,6 +26,7 @@ from hdes.engine.evaluate import format_table, run_evaluation
 from hdes.engine.trainer import train
 
 STAGE5 = dict(depth_loss="silog", person_depth_weight=2.0, person_distance_weight=1.0)  # the shipped recipe's loss
+STAGE6 = {**STAGE5, "seg_at_label_size": True, "person_iou_weight": 1.0}  # stage 6's loss
 VARIANTS = {
     "paper (smooth L1)": dict(depth_loss="paper", person_depth_weight=0.0),
     "paper + person x3": dict(depth_loss="paper", person_depth_weight=2.0),
@@ -34,10 +35,9 @@ VARIANTS = {
     "SILog + person x3 + person distance": STAGE5,
     "SILog + person x3 + person distance x3": {**STAGE5, "person_distance_weight": 3.0},
     "stage 5 + CE at label size": {**STAGE5, "seg_at_label_size": True},
-    "stage 5 + CE at label size + person IoU": {**STAGE5, "seg_at_label_size": True, "person_iou_weight": 1.0},
+    "stage 5 + CE at label size + person IoU": STAGE6,
     # a model option, not a loss: the stride-2 refinement of the segmentation, grown from --init
-    "stage 6 loss + refine": {**STAGE5, "seg_at_label_size": True, "person_iou_weight": 1.0,
-                              "model_options": {"refine": True}},
+    "stage 6 loss + refine": {**STAGE6, "model_options": {"refine": True}},
 }
 
 

@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from hdes.data.format import IGNORE_LABEL, frame_paths, read_index, read_mask, write_text
+from hdes.models.summary import parse_size
 
 
 def resolution_cap(data: Path, input_hw: tuple[int, int], strides: list[int], frames: int) -> dict[int, float]:
@@ -33,12 +34,12 @@ def resolution_cap(data: Path, input_hw: tuple[int, int], strides: list[int], fr
         instances = read_mask(frame_paths(data, record.frame)["mask"])  # 0 background, k person k
         known = instances != IGNORE_LABEL
         person = ((instances > 0) & known).astype(np.float32)
+        truth = person > 0.5
         h, w = person.shape
         for stride in strides:
             grid = (max(1, input_hw[1] // stride), max(1, input_hw[0] // stride))
             share = cv2.resize(person, grid, interpolation=cv2.INTER_AREA)
             back = cv2.resize(share, (w, h), interpolation=cv2.INTER_LINEAR) > 0.5
-            truth = person > 0.5
             intersection[stride] += int((back & truth & known).sum())
             union[stride] += int(((back | truth) & known).sum())
     return {stride: intersection[stride] / max(union[stride], 1) for stride in strides}
@@ -53,7 +54,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=200)
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
-    input_hw = tuple(int(v) for v in args.input_hw.lower().split("x"))
+    input_hw = parse_size(args.input_hw)
     results = {"input_hw": list(input_hw), "frames": args.frames, "people_iou_cap": {}}
     for data in args.data:
         caps = resolution_cap(data, input_hw, args.strides, args.frames)

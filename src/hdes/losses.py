@@ -127,11 +127,11 @@ def total_loss(
     if config.seg_at_label_size and tuple(logits.shape[-2:]) != tuple(labels.shape[-2:]):
         # bilinear, as evaluation and `hdes run` bring the output to the frame
         logits = F.interpolate(logits, size=tuple(labels.shape[-2:]), mode="bilinear", align_corners=False)
+    labels = resize_labels(labels, tuple(logits.shape[-2:]))  # once, for both segmentation terms
     seg = seg_loss(logits, labels, config.ignore_index)
     losses = {"loss": config.depth_weight * depth + config.seg_weight * seg, "depth": depth, "seg": seg}
     if config.person_iou_weight:
-        losses["person_iou"] = soft_person_iou_loss(logits, resize_labels(labels, tuple(logits.shape[-2:])),
-                                                    config.person_class, config.ignore_index)
+        losses["person_iou"] = soft_person_iou_loss(logits, labels, config.person_class, config.ignore_index)
         losses["loss"] = losses["loss"] + config.person_iou_weight * losses["person_iou"]
     if config.person_distance_weight:
         if instance is None:
