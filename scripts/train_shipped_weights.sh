@@ -14,7 +14,8 @@
 # at the labels' size with a soft person-IoU term (the ablation chose it), 3 epochs from stage 5;
 # its masks were better, its distances not, and it was not shipped.
 # Stage 7 (this script) adds 12 000 CAD-60-like frames (v7 set) and the stride-2 refinement of the
-# segmentation (--model-option refine=true, grown from the stage-6 fp32 weights), 3 epochs.
+# segmentation (--model-option refine=true, grown from the stage-6 fp32 weights), 2 epochs
+# (41 536 frames: about as many samples as stage 6's 3 epochs, and it fits one sitting).
 # At the end: bash scripts/check_stage.sh runs/v7-hdesnet stage7 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -41,7 +42,7 @@ if [ -f $RUN/last.pt ]; then
 else
   $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
     $RUNS/data/v5-cad60 $RUNS/data/v5-epfl $RUNS/data/v6-robot $RUNS/data/v7-cad60 \
-    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-3} --batch-size 16 --lr ${LR:-4e-4} \
+    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-2} --batch-size 16 --lr ${LR:-4e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 1 \
     --seg-at-label-size --person-iou-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 \
