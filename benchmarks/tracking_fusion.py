@@ -10,6 +10,8 @@ CAD-60-like clips (random scenario, seeds --first-seed onwards, never used for t
 through `hdes run` (JSON lines only) with the camera's intrinsics and mounting (height and pitch)
 known, as a robot knows them. `--first-seed 9200 --no-demo` gives the calibration clips whose
 "rel_sigma" is `hdes.perception.geometry.SOURCE_REL_SIGMA`; the reported clips start at 9100.
+`--clips-dir runs/tracking_clips` keeps the rendered clips, so that a rerun with other weights or
+settings only runs the pipeline.
 """
 
 from __future__ import annotations
@@ -31,16 +33,18 @@ from hdes.perception.scoring import PeopleScore, score_people
 from hdes.perception.tracking import TrackerConfig
 
 
-def score_clip(config: SynthConfig, predictor: Predictor, folder: Path, workers: int,
+def score_clip(config: SynthConfig, predictor: Predictor, clip: Path, out: Path, workers: int,
                tracker: TrackerConfig = TrackerConfig()) -> PeopleScore:
-    generate(config, folder / "clip", workers=workers, progress=False)
-    truth = read_index(folder / "clip")
+    """Renders `config` into `clip` (only the frames missing there) and runs it into `out`."""
+    generate(config, clip, workers=workers, progress=False)
+    truth = read_index(clip)
     perception = PerceptionConfig(intrinsics=truth[0].intrinsics.as_tuple(),
                                   camera_height_m=truth[0].extra["camera_height_m"],
                                   camera_pitch_deg=truth[0].extra["camera_pitch_deg"], tracker=tracker)
-    run(str(write_clip_video(folder / "clip", folder / "clip.mp4")), predictor,
-        RunConfig(out=folder / "run", perception=perception, draw=False))
-    records = [json.loads(line) for line in (folder / "run" / "people.jsonl").read_text().splitlines()]
+    out.mkdir(parents=True, exist_ok=True)
+    run(str(write_clip_video(clip, out / "clip.mp4")), predictor,
+        RunConfig(out=out / "run", perception=perception, draw=False))
+    records = [json.loads(line) for line in (out / "run" / "people.jsonl").read_text().splitlines()]
     return score_people(records, truth, get_preset(config.preset).frame_dt_s)
 
 
@@ -57,6 +61,8 @@ def main() -> None:
                         help="the tracker's process noise, m/s^2 (default: TrackerConfig's, %(default)s)")
     parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--clips-dir", type=Path,
+                        help="keep the rendered clips here and reuse them on the next run (default: a temporary folder)")
     args = parser.parse_args()
     predictor = Predictor(args.model, threads=args.threads)
     sets = {} if args.no_demo else {"demo clip (approach, 60 frames)": [
@@ -72,8 +78,9 @@ def main() -> None:
         for name, configs in sets.items():
             score = PeopleScore()
             for done, config in enumerate(configs, start=1):
-                score.add(score_clip(config, predictor, Path(tmp) / f"{config.scenario}-{config.seed}", args.workers,
-                                     tracker))
+                clip = f"{config.scenario}-{config.seed}-{config.frames}"
+                score.add(score_clip(config, predictor, (args.clips_dir or Path(tmp)) / clip, Path(tmp) / clip,
+                                     args.workers, tracker))
                 # after every clip: a run stopped early keeps the clips scored so far
                 results["sets"][name] = {"clips_scored": f"{done} of {len(configs)}", **score.summary()}
                 print(json.dumps({name: results["sets"][name]}), flush=True)
