@@ -1,15 +1,17 @@
 """Tracking and fused distances of `hdes run` on synthetic clips with exact ground truth (every
 person's identity and distance in every frame): ID switches, missed / false person-frames, the
 median distance error of each source, radial velocity and time-to-contact errors. Its per-source
-robust sigmas are what `hdes.perception.geometry.SOURCE_REL_SIGMA` records.
+robust spreads and biases, measured with --calibrate, become the weights' fusion calibration.
 
     python benchmarks/tracking_fusion.py [--clips 20] [--frames 20] [--json docs/tracking_fusion.json]
 
 Clips: the demo clip (`hdes demo`: approach scenario, seed 3, 60 frames) and --clips fresh
 CAD-60-like clips (random scenario, seeds --first-seed onwards, never used for training), each run
 through `hdes run` (JSON lines only) with the camera's intrinsics and mounting (height and pitch)
-known, as a robot knows them. `--first-seed 9200 --no-demo` gives the calibration clips whose
-"rel_sigma" is `hdes.perception.geometry.SOURCE_REL_SIGMA`; the reported clips start at 9100.
+known, as a robot knows them. `--calibrate` measures on the calibration clips (seeds 9200+, no demo
+clip) and stores each source's "rel_sigma" and "median_rel_bias" in the weights
+(`hdes.perception.geometry.FusionCalibration`); the reported clips start at 9100. The development
+clips, for choosing settings: `--clips 6 --frames 60 --scenario approach --first-seed 9300 --no-demo`.
 `--clips-dir runs/tracking_clips` keeps the rendered clips, so that a rerun with other weights or
 settings only runs the pipeline.
 """
@@ -22,15 +24,19 @@ import tempfile
 from pathlib import Path
 
 from hdes.data.format import read_index, write_text
-from hdes.data.synth.generator import SynthConfig, generate
+from hdes.data.synth.generator import SCENARIOS, SynthConfig, generate
 from hdes.data.synth.presets import get_preset
 from hdes.deploy.benchmark import cpu_name
-from hdes.deploy.predictor import Predictor
+from hdes.deploy.predictor import Predictor, default_model_path
+from hdes.engine.checkpoint import write_fusion_calibration
 from hdes.perception.demo import write_clip_video
+from hdes.perception.geometry import DISTANCE_SOURCES, FusionCalibration
 from hdes.perception.perceive import PerceptionConfig
 from hdes.perception.pipeline import RunConfig, run
 from hdes.perception.scoring import PeopleScore, score_people
 from hdes.perception.tracking import TrackerConfig
+
+REPORT_SEED, CALIBRATION_SEED = 9100, 9200  # first seeds of the reported and the calibration clips
 
 
 def score_clip(config: SynthConfig, predictor: Predictor, clip: Path, out: Path, workers: int,
@@ -55,8 +61,15 @@ def main() -> None:
     parser.add_argument("--model", help="default: the shipped weights")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--workers", type=int, default=2, help="rendering processes")
-    parser.add_argument("--first-seed", type=int, default=9100, help="seed of the first fresh clip")
+    parser.add_argument("--first-seed", type=int, help=f"seed of the first fresh clip (default: {REPORT_SEED}; "
+                                                            f"{CALIBRATION_SEED} with --calibrate)")
+    parser.add_argument("--scenario", default="random", choices=SCENARIOS, help="of the fresh clips (default: %(default)s; the "
+                                                              "development clips: approach, seeds 9300+)")
     parser.add_argument("--no-demo", action="store_true", help="fresh clips only")
+    parser.add_argument("--calibrate", action="store_true",
+                        help=f"store each source's measured spread and bias in the weights (--model: a .safetensors "
+                             f"file, default the shipped weights) as their fusion calibration; measured on the "
+                             f"calibration clips (seeds {CALIBRATION_SEED}+, no demo clip)")
     parser.add_argument("--accel", type=float, default=TrackerConfig.accel_mps2,
                         help="the tracker's process noise, m/s^2 (default: TrackerConfig's, %(default)s)")
     parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
@@ -64,12 +77,20 @@ def main() -> None:
     parser.add_argument("--clips-dir", type=Path,
                         help="keep the rendered clips here and reuse them on the next run (default: a temporary folder)")
     args = parser.parse_args()
-    predictor = Predictor(args.model, threads=args.threads)
+    if args.calibrate and (args.first_seed not in (None, CALIBRATION_SEED) or args.scenario != "random"):
+        parser.error(f"--calibrate measures on the calibration clips only (random scenario, seeds {CALIBRATION_SEED}+)")
+    if args.calibrate:
+        args.first_seed, args.no_demo = CALIBRATION_SEED, True
+    args.first_seed = REPORT_SEED if args.first_seed is None else args.first_seed
+    weights = Path(args.model) if args.model else default_model_path()
+    if args.calibrate and weights.suffix != ".safetensors":
+        parser.error(f"--calibrate writes into .safetensors weights, not {weights}")
+    predictor = Predictor(weights, threads=args.threads)
     sets = {} if args.no_demo else {"demo clip (approach, 60 frames)": [
         SynthConfig(preset="cad60", frames=60, seed=3, sequence_length=60, scenario="approach")]}
-    sets[f"{args.clips} fresh CAD-60-like clips ({args.frames} frames each, seeds {args.first_seed}+)"] = [
-        SynthConfig(preset="cad60", frames=args.frames, seed=args.first_seed + i, sequence_length=args.frames)
-        for i in range(args.clips)]
+    sets[f"{args.clips} fresh CAD-60-like clips ({args.scenario}, {args.frames} frames each, seeds {args.first_seed}+)"] = [
+        SynthConfig(preset="cad60", frames=args.frames, seed=args.first_seed + i, sequence_length=args.frames,
+                    scenario=args.scenario) for i in range(args.clips)]
     results = {"cpu": cpu_name(), "model": args.model or "shipped", "accel_mps2": args.accel, "note": args.note,
                "sets": {}}
     tracker = TrackerConfig(accel_mps2=args.accel)
@@ -88,6 +109,14 @@ def main() -> None:
             everything.add(score)
     results["all"] = everything.summary()
     print(json.dumps({"all": results["all"]}), flush=True)
+    if args.calibrate:
+        calibration = FusionCalibration.from_dict(FusionCalibration(
+            rel_sigma={s: results["all"]["rel_sigma"][s] for s in DISTANCE_SOURCES},
+            rel_bias={s: results["all"]["median_rel_bias"][s] for s in DISTANCE_SOURCES},
+            measured_on=f"{name}: {results['all']['person_frames']} person-frames").to_dict())
+        write_fusion_calibration(weights, calibration.to_dict())
+        results["calibration"] = calibration.to_dict()
+        print(f"wrote the fusion calibration into {weights}: {json.dumps(calibration.to_dict())}")
     _write(args.json, results)
 
 

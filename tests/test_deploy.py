@@ -139,6 +139,31 @@ def test_export_cli_writes_a_model_that_matches_torch(tmp_path, capsys, frames):
     assert np.median(np.abs(exported.depth_m - reference.depth_m)) < 0.01
 
 
+def test_a_fusion_calibration_travels_with_the_weights_into_exports(tmp_path, capsys):
+    from safetensors import safe_open
+
+    from hdes.deploy.predictor import default_model_path
+    from hdes.engine.checkpoint import load_checkpoint, save_weights, write_fusion_calibration
+    from hdes.perception.geometry import DEFAULT_FUSION, FusionCalibration
+    from hdes.perception.perceive import Perception
+
+    weights = tmp_path / "w.safetensors"
+    save_weights(weights, {**load_checkpoint(default_model_path()), "fusion": None})
+    assert Perception(Predictor(weights)).fusion == DEFAULT_FUSION  # uncalibrated weights: the default
+    calibration = FusionCalibration({"network": 0.09, "ground_plane": 0.06, "height_prior": 0.15},
+                                    {"network": 0.02, "ground_plane": 0.06}, "a test").to_dict()
+    write_fusion_calibration(weights, calibration)
+    with safe_open(str(weights), framework="pt") as f:
+        assert f.get_tensor(next(iter(f.keys()))).dtype == torch.float16  # the tensors stay as stored
+    assert Predictor(weights).info.fusion == calibration
+    assert Perception(Predictor(weights)).fusion == FusionCalibration.from_dict(calibration)
+    out = tmp_path / "w.onnx"
+    assert main(["export", "--ckpt", str(weights), "--format", "onnx", "--size", "64x80", "--out", str(out)]) == 0
+    assert Predictor(out).info.fusion == calibration
+    with pytest.raises(Exception, match="stored in .safetensors weights"):
+        write_fusion_calibration(out, calibration)
+
+
 def test_int8_export_keeps_every_metadata_key(model, exported, frames, tmp_path):
     import onnx
     from PIL import Image

@@ -150,14 +150,42 @@ def test_tracker_keeps_ids_through_a_crossing_and_a_three_frame_miss():
 
 
 def test_fusion_weights_by_inverse_variance_and_drops_a_source_far_off():
-    from hdes.perception.geometry import fuse_distances
+    from hdes.perception.geometry import FusionCalibration, fuse_distances
 
-    sigma = {"network": 0.1, "ground_plane": 0.05}
-    distance, _, used = fuse_distances({"network": 4.0, "ground_plane": 3.6}, sigma)
+    calibration = FusionCalibration({"network": 0.1, "ground_plane": 0.05})
+    distance, _, used = fuse_distances({"network": 4.0, "ground_plane": 3.6}, calibration)
     expected = (4.0 / 0.4**2 + 3.6 / 0.18**2) / (1 / 0.4**2 + 1 / 0.18**2)
     assert distance == pytest.approx(expected) and used == ("network", "ground_plane")
-    distance, _, used = fuse_distances({"network": 4.0, "ground_plane": 8.0, "height_prior": None}, sigma)
+    distance, _, used = fuse_distances({"network": 4.0, "ground_plane": 8.0, "height_prior": None}, calibration)
     assert distance == 4.0 and used == ("network",)
+
+
+def test_fusion_divides_each_sources_measured_bias_out():
+    from hdes.perception.geometry import FusionCalibration, fuse_distances
+
+    calibration = FusionCalibration({"network": 0.1, "ground_plane": 0.05}, {"network": -0.05, "ground_plane": 0.1})
+    distance, _, used = fuse_distances({"network": 3.8, "ground_plane": 4.4}, calibration)  # both read 4 m once corrected
+    assert distance == pytest.approx(4.0) and used == ("network", "ground_plane")
+
+
+GOOD_SIGMA = {"network": 0.1, "ground_plane": 0.05, "height_prior": 0.2}
+
+
+@pytest.mark.parametrize("stored, fault", [
+    ({"rel_sigma": {"network": 0.1, "ground_plane": 0.05}}, "a source missing"),
+    ({"rel_sigma": {**GOOD_SIGMA, "network": -0.1}}, "a negative spread"),
+    ({"rel_sigma": {**GOOD_SIGMA, "network": float("nan")}}, "NaN"),
+    ({"rel_sigma": GOOD_SIGMA, "rel_bias": {"network": 0.7}}, "a bias beyond 50 %"),
+    ({"rel_sigma": GOOD_SIGMA, "rel_bias": {"lidar": 0.1}}, "an unknown source"),
+    ({"rel_sigma": GOOD_SIGMA, "sigma": 1}, "an unknown key"),
+    ({"rel_sigma": "0.1"}, "not a table"),
+])
+def test_a_bad_stored_fusion_calibration_is_one_clear_error(stored, fault):
+    from hdes.perception.geometry import FusionCalibration
+
+    with pytest.raises(ValueError, match="recalibrate the weights with benchmarks/tracking_fusion.py --calibrate"):
+        FusionCalibration.from_dict(stored)
+    assert FusionCalibration.from_dict({"rel_sigma": GOOD_SIGMA, "rel_bias": {"network": 0.02}}).rel_bias == {"network": 0.02}
 
 
 @pytest.fixture(scope="module")

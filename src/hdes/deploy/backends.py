@@ -29,9 +29,10 @@ def _require(module: str, package: str, backend: str):
 
 def model_info(model: nn.Module, name: str, options: dict, input_hw: tuple[int, int] | None,
                max_depth_m: float = MAX_DEPTH_M, precision: str = "fp32",
-               canonical_focal_ratio: float | None = None, trained_width_px: int | None = None) -> ModelInfo:
+               canonical_focal_ratio: float | None = None, trained_width_px: int | None = None,
+               fusion: dict | None = None) -> ModelInfo:
     return ModelInfo(name, dict(options), input_hw, model.num_classes, model.output_stride, max_depth_m, precision,
-                     canonical_focal_ratio=canonical_focal_ratio, trained_width_px=trained_width_px)
+                     canonical_focal_ratio=canonical_focal_ratio, trained_width_px=trained_width_px, fusion=fusion)
 
 
 def load_model(path: Path) -> tuple[nn.Module, ModelInfo]:
@@ -44,7 +45,8 @@ def load_model(path: Path) -> tuple[nn.Module, ModelInfo]:
     config = TrainConfig.from_dict(checkpoint["config"])
     return model, model_info(model, config.model, config.model_options, config.resize, config.max_depth_m,
                              canonical_focal_ratio=config.canonical_focal_ratio,
-                             trained_width_px=config.resize[1] if config.resize else None)
+                             trained_width_px=config.resize[1] if config.resize else None,
+                             fusion=checkpoint.get("fusion"))
 
 
 class TorchBackend:

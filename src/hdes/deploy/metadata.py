@@ -29,6 +29,9 @@ class ModelInfo:
     canonical_focal_ratio: float | None = None
     #: input width (px) the network was trained at: its canonical ratio holds at that width (None: unknown)
     trained_width_px: int | None = None
+    #: how far each distance source is off with these weights (hdes.perception.geometry.FusionCalibration
+    #: as a dict; None: not calibrated, the default calibration applies)
+    fusion: dict | None = None
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)

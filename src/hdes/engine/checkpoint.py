@@ -30,20 +30,35 @@ def save_checkpoint(path: Path, payload: dict) -> None:
     remove_stale_temp_files(path)
 
 
-def save_weights(path: Path, checkpoint: dict, dtype: torch.dtype = torch.float16) -> None:
-    """Weights only, as safetensors (fp16 by default), with the run's config and results as metadata."""
+def save_weights(path: Path, checkpoint: dict, dtype: torch.dtype | None = torch.float16) -> None:
+    """Weights only, as safetensors (fp16 by default; dtype None keeps each tensor's), with the run's
+    config and results (and the fusion calibration, when the checkpoint has one) as metadata."""
     import json
 
     from safetensors.torch import save_file
 
-    tensors = {k: (v.to(dtype) if v.is_floating_point() else v).contiguous() for k, v in checkpoint["model"].items()}
+    tensors = {k: (v.to(dtype) if dtype is not None and v.is_floating_point() else v).contiguous()
+               for k, v in checkpoint["model"].items()}
     metadata = {"format": CHECKPOINT_FORMAT, "config": json.dumps(checkpoint["config"]),
                 "results": json.dumps(checkpoint.get("results", {}))}
+    if checkpoint.get("fusion") is not None:
+        metadata["fusion"] = json.dumps(checkpoint["fusion"])
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp), metadata=metadata)
 
 
-def _load_safetensors(path: Path) -> dict:
+def write_fusion_calibration(path: Path, fusion: dict) -> None:
+    """Store a fusion calibration (`hdes.perception.geometry.FusionCalibration.to_dict()`) in a
+    .safetensors weights file, its tensors unchanged (their dtype included)."""
+    path = Path(path)
+    if path.suffix != ".safetensors":
+        raise CheckpointError(f"{path}: a fusion calibration is stored in .safetensors weights; "
+                              f"write them with scripts/publish_weights.py or hdes.engine.checkpoint.save_weights")
+    checkpoint = _load_safetensors(path, keep_dtype=True)
+    save_weights(path, {**checkpoint, "fusion": fusion}, dtype=None)
+
+
+def _load_safetensors(path: Path, keep_dtype: bool = False) -> dict:
     import json
 
     from safetensors import safe_open
@@ -56,9 +71,11 @@ def _load_safetensors(path: Path) -> dict:
         raise CheckpointError(f"{path}: not a readable safetensors file ({type(error).__name__})") from None
     if metadata.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path}: not hdes weights (no {CHECKPOINT_FORMAT!r} metadata)")
-    state = {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
+    if not keep_dtype:
+        state = {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
     return {"format": CHECKPOINT_FORMAT, "model": state, "config": json.loads(metadata["config"]),
-            "results": json.loads(metadata.get("results", "{}"))}
+            "results": json.loads(metadata.get("results", "{}")),
+            "fusion": json.loads(metadata["fusion"]) if "fusion" in metadata else None}
 
 
 def load_checkpoint(path: Path) -> dict:

@@ -8,7 +8,7 @@ integers, so that a pixel's ray is ((u - cx) / fx, (v - cy) / fy, 1).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -17,12 +17,56 @@ from ..data.format import Intrinsics
 #: adult body height (m), the height prior: about 1.70 m +- 0.09 m
 PERSON_HEIGHT_M = 1.70
 
-#: Relative error (1.4826 * median absolute deviation of (estimate - truth) / truth) of each distance
-#: source (benchmarks/tracking_fusion.py's "rel_sigma"), measured on 20 calibration clips (CAD-60-like,
-#: seeds 9200-9219, mounting known; not the clips docs/BENCHMARKS.md reports) with the shipped weights
-#: and PeopleConfig's defaults. They belong to those weights' masks and depth: after training new ones,
-#: re-measure with `benchmarks/tracking_fusion.py --clips 20 --first-seed 9200 --no-demo`.
-SOURCE_REL_SIGMA = {"network": 0.114, "ground_plane": 0.071, "height_prior": 0.176}
+DISTANCE_SOURCES = ("network", "ground_plane", "height_prior")
+
+
+@dataclass(frozen=True)
+class FusionCalibration:
+    """How far each distance source is off for one set of weights, as fractions of the distance.
+
+    rel_sigma: robust spread (1.4826 * median absolute deviation of (estimate - truth) / truth);
+    rel_bias: median (estimate - truth) / truth, divided out before fusing (0 where absent).
+    Both are measured by `benchmarks/tracking_fusion.py --first-seed 9200 --no-demo --calibrate`
+    on 20 CAD-60-like calibration clips with the camera's mounting known, and travel in the
+    weights' metadata (and every export of them): they belong to those weights' masks and depth.
+    """
+
+    rel_sigma: dict[str, float]
+    rel_bias: dict[str, float] = field(default_factory=dict)
+    measured_on: str = ""
+
+    def corrected(self, source: str, distance_m: float) -> float:
+        """A source's distance with its measured bias divided out (m)."""
+        return distance_m / (1.0 + self.rel_bias.get(source, 0.0))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(data: dict) -> FusionCalibration:
+        """The calibration a weights file carries; ValueError naming what is wrong."""
+        try:
+            calibration = FusionCalibration(**data)
+            sigma, bias = dict(calibration.rel_sigma), dict(calibration.rel_bias)
+        except (TypeError, ValueError):
+            sigma, bias = {}, {}
+        sigma_ok = set(sigma) == set(DISTANCE_SOURCES) and all(_finite(v) and v > 0 for v in sigma.values())
+        bias_ok = set(bias) <= set(DISTANCE_SOURCES) and all(_finite(v) and abs(v) < 0.5 for v in bias.values())
+        if not (sigma_ok and bias_ok):
+            raise ValueError(f"fusion calibration {data!r}: needs a positive rel_sigma for each of "
+                             f"{', '.join(DISTANCE_SOURCES)} and rel_bias within +-0.5; recalibrate the "
+                             f"weights with benchmarks/tracking_fusion.py --calibrate")
+        return calibration
+
+
+def _finite(value) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value)
+
+
+#: For weights that carry no calibration of their own: the spreads measured for the stage-5 weights
+#: (shipped in sitting 5), no bias correction.
+DEFAULT_FUSION = FusionCalibration({"network": 0.114, "ground_plane": 0.071, "height_prior": 0.176},
+                                   measured_on="stage-5 weights, no bias correction (the default)")
 
 
 @dataclass(frozen=True)
@@ -150,18 +194,21 @@ def height_prior_distance(foot_px: tuple[float, float], top_px: float, plane: Gr
     return z if z > 0 else None
 
 
-def fuse_distances(estimates: dict[str, float | None], rel_sigma: dict[str, float] = SOURCE_REL_SIGMA
+def fuse_distances(estimates: dict[str, float | None], calibration: FusionCalibration = DEFAULT_FUSION
                    ) -> tuple[float, float, tuple[str, ...]]:
     """Inverse-variance weighted distance from the available sources.
 
-    estimates: source -> distance (m) or None; each source's standard deviation is rel_sigma[source]
-    times its estimate. A source more than 3 standard deviations (of the difference) from the
-    network's estimate is left out: a hidden foot or a bent person, not a measurement.
+    estimates: source -> distance (m) or None. Each source's measured bias is divided out first,
+    and its standard deviation is calibration.rel_sigma[source] times the corrected estimate. A
+    source more than 3 standard deviations (of the difference) from the network's estimate is left
+    out: a hidden foot or a bent person, not a measurement.
     Returns (distance_m, its standard deviation in m, the sources used).
     """
-    given = {name: d for name, d in estimates.items() if d is not None and d > 0 and math.isfinite(d)}
+    given = {name: calibration.corrected(name, d) for name, d in estimates.items()
+             if d is not None and d > 0 and math.isfinite(d)}
     if not given:
         raise ValueError("no distance estimate to fuse")
+    rel_sigma = calibration.rel_sigma
 
     def combine(names: tuple[str, ...]) -> tuple[float, float]:
         weights = {n: 1 / (rel_sigma[n] * given[n]) ** 2 for n in names}

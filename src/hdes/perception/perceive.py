@@ -15,8 +15,8 @@ import numpy as np
 
 from ..cameras import DEFAULT_CAMERA
 from ..deploy.processing import Prediction
-from .geometry import (SOURCE_REL_SIGMA, GroundPlane, fit_ground_plane, foot_distance, fuse_distances,
-                       height_prior_distance)
+from .geometry import (DEFAULT_FUSION, FusionCalibration, GroundPlane, fit_ground_plane, foot_distance,
+                       fuse_distances, height_prior_distance)
 from .people import PeopleConfig, Person, find_people, intrinsics_for
 from .tracking import PersonTracker, TrackerConfig
 
@@ -61,6 +61,7 @@ class Perception:
         elif config.camera_pitch_deg is not None:
             raise ValueError("--camera-pitch needs --camera-height (the floor's distance below the camera)")
         self._frames = 0
+        self.fusion = fusion_calibration(predictor)
 
     def __call__(self, rgb: np.ndarray, timestamp_s: float) -> Perceived:
         """One (H, W, 3) uint8 frame, taken at timestamp_s (s), in time order."""
@@ -128,7 +129,7 @@ class Perception:
             whole = foot is not None and y0 > 1 and (y1 - y0) >= 1.6 * (x1 - x0)  # upright, head in view
             sources["height_prior"] = (height_prior_distance(person.foot_px, y0 - 0.5, plane, self.intrinsics)
                                        if whole else None)
-        distance, sigma, used = fuse_distances(sources, SOURCE_REL_SIGMA)
+        distance, sigma, used = fuse_distances(sources, self.fusion)
         scale = distance / network
         x, y, z = person.centroid_m
         position = (x / z * distance, y / z * distance, distance)  # the centroid's ray at the fused distance
@@ -141,6 +142,12 @@ class Perception:
         soon = (c.warn_ttc_s is not None and person.time_to_contact_s is not None
                 and person.time_to_contact_s < c.warn_ttc_s)
         return bool(near or soon)
+
+
+def fusion_calibration(predictor) -> FusionCalibration:
+    """The fusion calibration the predictor's weights carry, else the default one."""
+    stored = getattr(getattr(predictor, "info", None), "fusion", None)
+    return DEFAULT_FUSION if stored is None else FusionCalibration.from_dict(stored)
 
 
 def _renumbered(people: list[Person], instances: np.ndarray) -> tuple[list[Person], np.ndarray]:
