@@ -19,6 +19,7 @@ from hdes.data.format import Intrinsics, frame_paths, read_depth_m, read_index, 
 from hdes.data.splits import finalize
 from hdes.deploy.predictor import Predictor, default_model_path
 from hdes.deploy.processing import as_batch
+from hdes.engine.checkpoint import load_checkpoint, save_weights
 
 from conftest import write_tiny_dataset
 
@@ -56,6 +57,9 @@ CLI_CASES = [
     ("data check {meta_only}", "index.jsonl: missing; the dataset is unfinished: rerun the `hdes data synth`", 2),
     ("train --data {mixed} --out {tmp}/run-mixed --batch-size 2 --workers 0 --max-steps 1",
      "frames of 2 sizes (64x40, 64x48) cannot be batched at native size; pass --resize HxW", 2),
+    # weights whose stored fusion calibration is damaged
+    ("run {image} --out {tmp}/run-fusion --model {bad_fusion}",
+     "bad_fusion.safetensors: fusion calibration {'rel_sigma': {'network': -1.0}}: needs a positive rel_sigma", 2),
     # a checkpoint of another model: a short line
     ("train --data {good} --out {tmp}/run-init --init {weights} --num-classes 3 --batch-size 2 --workers 0",
      "weights do not fit hdesnet(num_classes=3): num_classes=None there vs 3 here", 2),
@@ -90,9 +94,11 @@ def files(tmp_path_factory):
     (truncated / "frame.png").write_bytes(png[: len(png) // 2])
     image = tmp / "image.png"
     image.write_bytes(png)
+    bad_fusion = tmp / "bad_fusion.safetensors"
+    save_weights(bad_fusion, {**load_checkpoint(default_model_path()), "fusion": {"rel_sigma": {"network": -1.0}}})
     return {"tmp": tmp, "good": good, "metres": with_depth("metres", 1.0), "tenth_mm": with_depth("tenth_mm", 1e4),
             "broken_json": broken_json, "meta_only": meta_only, "mixed": mixed, "truncated": truncated, "image": image,
-            "weights": default_model_path()}
+            "weights": default_model_path(), "bad_fusion": bad_fusion}
 
 
 @pytest.mark.parametrize("argv, fragment, code", CLI_CASES)

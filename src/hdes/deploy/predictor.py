@@ -32,8 +32,9 @@ class Predictor:
         """path_or_model: a model file or module (default: the shipped weights); backend: torch,
         onnxruntime, openvino or tensorrt (default: from the file's suffix, as `backends.backend_for`);
         input_hw overrides the model's input size (torch and dynamic exports accept any size)."""
-        self.backend = open_backend(default_model_path() if path_or_model is None else path_or_model, backend,
-                                    device, threads)
+        source = default_model_path() if path_or_model is None else path_or_model
+        self.model_path = Path(source) if isinstance(source, (str, Path)) else None  # None: a module
+        self.backend = open_backend(source, backend, device, threads)
         self.info = replace(self.backend.info, input_hw=input_hw) if input_hw else self.backend.info
 
     @property

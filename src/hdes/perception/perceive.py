@@ -147,7 +147,11 @@ class Perception:
 def fusion_calibration(predictor) -> FusionCalibration:
     """The fusion calibration the predictor's weights carry, else the default one."""
     stored = getattr(getattr(predictor, "info", None), "fusion", None)
-    return DEFAULT_FUSION if stored is None else FusionCalibration.from_dict(stored)
+    try:
+        return DEFAULT_FUSION if stored is None else FusionCalibration.from_dict(stored)
+    except ValueError as error:
+        where = getattr(predictor, "model_path", None)
+        raise ValueError(f"{where}: {error}" if where else str(error)) from None
 
 
 def _renumbered(people: list[Person], instances: np.ndarray) -> tuple[list[Person], np.ndarray]:
