@@ -37,7 +37,9 @@ VARIANTS = {
     "stage 5 + CE at label size": {**STAGE5, "seg_at_label_size": True},
     "stage 5 + CE at label size + person IoU": STAGE6,
     # a model option, not a loss: the stride-2 refinement of the segmentation, grown from --init
-    "stage 6 loss + refine": {**STAGE6, "model_options": {"refine": True}},
+    "stage 6 loss + refine": {**STAGE6, "model_options": {"refine": True}},  # stage 7's
+    "stage 7 + person distance x3": {**STAGE6, "person_distance_weight": 3.0, "model_options": {"refine": True}},
+    "stage 7 + person IoU x0.3": {**STAGE6, "person_iou_weight": 0.3, "model_options": {"refine": True}},
 }
 
 
