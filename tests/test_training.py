@@ -171,15 +171,19 @@ def test_a_stage_starts_from_the_committed_fp32_weights(synth_set, tmp_path):
     from hdes.engine.distributed import setup
     from hdes.engine.trainer import restore
 
+    from hdes.engine.checkpoint import load_checkpoint
+
     committed = load_file(str(COMMITTED_FP32))
     assert all(v.dtype in (torch.float32, torch.int64) for v in committed.values())
-    stage = config(synth_set, tmp_path / "stage", model_options={}, resize=(64, 80), init=str(COMMITTED_FP32),
+    options = load_checkpoint(COMMITTED_FP32)["config"]["model_options"]  # the committed stage's (refine since stage 7)
+    stage = config(synth_set, tmp_path / "stage", model_options=options, resize=(64, 80), init=str(COMMITTED_FP32),
                    canonical_focal_ratio=0.809375, depth_loss="silog", person_depth_weight=2.0,
                    recipe=resolve_recipe("finetune", epochs=1, batch_size=4))
     state = restore(stage, setup("cpu"), None, steps_per_epoch=5)
     for name, value in state.model.state_dict().items():
         assert torch.equal(value, committed[name]), name
     assert main(["train", "--data", str(synth_set), "--out", str(tmp_path / "cli"), "--init", str(COMMITTED_FP32),
+                 *[arg for key, value in options.items() for arg in ("--model-option", f"{key}={str(value).lower()}")],
                  "--recipe", "finetune", "--batch-size", "4", "--resize", "64x80", "--workers", "0",
                  "--depth-loss", "silog", "--canonical-focal-ratio", "0.809375", "--max-steps", "2"]) == 0
     assert len(losses(tmp_path / "cli")) == 2
