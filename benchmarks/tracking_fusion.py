@@ -110,13 +110,14 @@ def main() -> None:
     results["all"] = everything.summary()
     print(json.dumps({"all": results["all"]}), flush=True)
     if args.calibrate:
-        calibration = FusionCalibration.from_dict(FusionCalibration(
-            rel_sigma={s: results["all"]["rel_sigma"][s] for s in DISTANCE_SOURCES},
-            rel_bias={s: results["all"]["median_rel_bias"][s] for s in DISTANCE_SOURCES},
-            measured_on=f"{name}: {results['all']['person_frames']} person-frames").to_dict())
-        write_fusion_calibration(weights, calibration.to_dict())
-        results["calibration"] = calibration.to_dict()
-        print(f"wrote the fusion calibration into {weights}: {json.dumps(calibration.to_dict())}")
+        measured = results["all"]
+        calibration = FusionCalibration.from_dict({  # from_dict validates what is written
+            "rel_sigma": {s: measured["rel_sigma"][s] for s in DISTANCE_SOURCES},
+            "rel_bias": {s: measured["median_rel_bias"][s] for s in DISTANCE_SOURCES},
+            "measured_on": f"{name}: {measured['person_frames']} person-frames"}).to_dict()
+        write_fusion_calibration(weights, calibration)
+        results["calibration"] = calibration
+        print(f"wrote the fusion calibration into {weights}: {json.dumps(calibration)}")
     _write(args.json, results)
 
 

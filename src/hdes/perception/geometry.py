@@ -26,8 +26,8 @@ class FusionCalibration:
 
     rel_sigma: robust spread (1.4826 * median absolute deviation of (estimate - truth) / truth);
     rel_bias: median (estimate - truth) / truth, divided out before fusing (0 where absent).
-    Both are measured by `benchmarks/tracking_fusion.py --first-seed 9200 --no-demo --calibrate`
-    on 20 CAD-60-like calibration clips with the camera's mounting known, and travel in the
+    Both are measured by `benchmarks/tracking_fusion.py --calibrate` on the CAD-60-like
+    calibration clips (seeds 9200+) with the camera's mounting known, and travel in the
     weights' metadata (and every export of them): they belong to those weights' masks and depth.
     """
 
