@@ -28,16 +28,7 @@ RUN=${RUN:-$RUNS/v8-hdesnet}
 INIT=${INIT:-checkpoints/hdesnet_latest_fp32.safetensors}
 [ -f "$INIT" ] || INIT=src/hdes/weights/hdesnet_cad60.safetensors
 
-# every set is deterministic from its seed, and a rerun renders only the frames that are missing
-$HDES data synth --out $RUNS/data/v3-cad60 --preset cad60 --frames 3000 --workers 2 --seed 300
-$HDES data synth --out $RUNS/data/v3-epfl --preset epfl --frames 1000 --width 256 --height 212 --workers 2 --seed 301
-$HDES data synth --out $RUNS/data/v2-train --preset cad60 --frames 8824 --width 160 --height 120 \
-  --workers 2 --randomize --sequence-length 4 --seed 200
-$HDES data synth --out $RUNS/data/v5-cad60 --preset cad60 --frames 12000 --workers 2 --seed 302
-$HDES data synth --out $RUNS/data/v5-epfl --preset epfl --frames 4000 --width 256 --height 212 --workers 2 --seed 303
-$HDES data synth --out $RUNS/data/v6-robot --preset robot --frames 4000 --width 320 --height 240 --workers 2 --seed 304
-$HDES data synth --out $RUNS/data/v7-cad60 --preset cad60 --frames 12000 --workers 2 --seed 305
-bash scripts/install_real_photos.sh
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh   # every set, deterministic from its seed; only missing frames render
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN

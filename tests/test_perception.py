@@ -33,6 +33,12 @@ def _scene(*blobs) -> tuple[np.ndarray, np.ndarray]:
     ([(50, 110, 60, 80, 2.0), (20, 48, 62, 76, 4.0)], [(60, 50, 80, 110), (62, 20, 76, 48)]),
     # parts at one depth whose joint box would be 3.5 m tall at 4 m: not one person
     ([(0, 56, 60, 74, 4.0), (62, 119, 60, 74, 4.0)], [(60, 0, 74, 56), (60, 62, 74, 119)]),
+    # two people shoulder to shoulder at 3 m (one blob, two heads 0.43 m apart): cut between the heads
+    ([(20, 30, 58, 66, 3.0), (30, 100, 52, 72, 3.0), (20, 30, 78, 86, 3.0), (30, 100, 72, 92, 3.0)],
+     [(72, 20, 92, 100), (52, 20, 72, 100)]),
+    # one person with an arm out and up (a "head" 0.76 m wide of the body's): the arm ends at the shoulder
+    ([(20, 30, 66, 74, 3.0), (30, 100, 60, 80, 3.0), (30, 34, 80, 95, 3.0), (5, 34, 91, 95, 3.0)],
+     [(60, 5, 95, 100)]),
 ])
 def test_people_from_a_broken_mask(blobs, boxes):
     depth, mask = _scene(*blobs)

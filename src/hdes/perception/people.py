@@ -78,14 +78,24 @@ class PeopleConfig:
     # border are dropped: 73 % of the false people of the weak shipped masks, 1 % of the true ones
     min_extent_m: float = 0.5
     # parts of one person that the mask or a depth jump broke apart (head, torso, legs) are joined when
-    # they overlap horizontally by join_min_overlap of the narrower part, lie at most join_gap of the image
-    # height apart, have mean depths within join_depth_ratio (legs blend with the floor: 15-20 % apart
-    # measured), and their joint box still fits one person (max_person_m long, max_person_width_m wide)
-    join_min_overlap: float = 0.25
+    # they overlap horizontally by join_min_overlap of the narrower part (0: touching is enough, as a
+    # leg in mid-stride beside the torso is), lie at most join_gap of the image height apart, have mean
+    # depths within join_depth_ratio (legs blend with the floor: up to 40 % nearer than the torso at the
+    # model's resolution), and their joint box still fits one person (max_person_m long,
+    # max_person_width_m wide). Chosen on the development clips (docs/BENCHMARKS.md)
+    join_min_overlap: float = 0.0
     join_gap: float = 0.1
-    join_depth_ratio: float = 0.25
+    join_depth_ratio: float = 0.45
     max_person_m: float = 2.2
     max_person_width_m: float = 1.0
+    # two people side by side at one depth make one blob with two heads: a blob at least pair_min_width_m
+    # wide is cut at the column between two head tops when the mask's top edge drops at least
+    # pair_head_drop_m between them (to the shoulders), the tops lie pair_head_gap_m apart, and the mask
+    # around each top reaches down pair_min_height of the blob's height (a raised hand's ends at the shoulder)
+    pair_min_width_m: float = 0.7
+    pair_head_drop_m: float = 0.15
+    pair_head_gap_m: float = 0.3
+    pair_min_height: float = 0.5
 
 
 def split_instances(mask: np.ndarray, depth_m: np.ndarray, k: Intrinsics, config: PeopleConfig = PeopleConfig(),
@@ -109,9 +119,12 @@ def split_instances(mask: np.ndarray, depth_m: np.ndarray, k: Intrinsics, config
     h, w = mask.shape
     kernel = np.ones((2 * max(1, round(0.04 * h)) + 1, 2 * max(1, round(0.015 * w)) + 1), np.uint8)
     bridged = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
+    regions_count, regions = cv2.connectedComponents(bridged.astype(np.uint8), connectivity=4)
+    sides = _pair_sides(regions, regions_count, mask, depth_m, k, config)
+    cut[:, 1:] |= (sides[:, 1:] != sides[:, :-1]) & (sides[:, :-1] > 0)  # between two heads: a cut like a depth jump
     count, labels = cv2.connectedComponents((bridged & ~cut).astype(np.uint8), connectivity=4)
     labels[~mask] = 0
-    labels = _join_parts(labels, count, depth_m, k, config)
+    labels = _join_parts(labels, count, depth_m, k, config, sides)
     sizes = np.bincount(labels.ravel(), minlength=count)
     sizes[0] = 0
     smallest = config.min_pixels if min_pixels is None else min_pixels
@@ -129,14 +142,17 @@ def split_instances(mask: np.ndarray, depth_m: np.ndarray, k: Intrinsics, config
     return instances
 
 
-def _join_parts(labels: np.ndarray, count: int, depth_m: np.ndarray, k: Intrinsics, config: PeopleConfig
-                ) -> np.ndarray:
+def _join_parts(labels: np.ndarray, count: int, depth_m: np.ndarray, k: Intrinsics, config: PeopleConfig,
+                sides: np.ndarray) -> np.ndarray:
     """Join the parts of one person (`PeopleConfig`'s join rule), nearest pairs first, each join
-    checked against the joint part's box and mean depth. Returns labels with each part's id replaced
-    by its group's."""
+    checked against the joint part's box and mean depth, never across the two sides of a pair
+    (`_pair_sides`). Returns labels with each part's id replaced by its group's."""
     if count > 64:  # a noisy mask: leave it as it is
         return labels
     slices = find_objects(labels, max_label=count - 1)
+    side_of = np.zeros(count, np.int64)  # each part's side of a pair, 0: none
+    side_of[labels[labels > 0]] = sides[labels > 0]
+    group_sides = [{int(v)} - {0} for v in side_of]
     valid = (labels > 0) & (depth_m > 0)
     n = np.bincount(labels[valid], minlength=count).astype(np.float64)
     depth_sum = np.bincount(labels[valid], weights=depth_m[valid], minlength=count)
@@ -153,6 +169,9 @@ def _join_parts(labels: np.ndarray, count: int, depth_m: np.ndarray, k: Intrinsi
         return i
 
     def joinable(a: int, b: int) -> bool:
+        joint = group_sides[a] | group_sides[b]
+        if len({side // 2 for side in joint}) < len(joint):  # both sides of one pair
+            return False
         (ay0, ay1, ax0, ax1), (by0, by1, bx0, bx1) = boxes[a], boxes[b]
         overlap = min(ax1, bx1) - max(ax0, bx0)
         za, zb = depth_sum[a] / n[a], depth_sum[b] / n[b]
@@ -172,11 +191,59 @@ def _join_parts(labels: np.ndarray, count: int, depth_m: np.ndarray, k: Intrinsi
         a, b = root(a), root(b)
         if a != b and joinable(a, b):
             group[b] = a
+            group_sides[a] |= group_sides[b]
             n[a] += n[b]
             depth_sum[a] += depth_sum[b]
             boxes[a] = (min(boxes[a][0], boxes[b][0]), max(boxes[a][1], boxes[b][1]),
                         min(boxes[a][2], boxes[b][2]), max(boxes[a][3], boxes[b][3]))
     return np.array([root(i) for i in range(count)], np.int32)[labels]
+
+
+def _pair_sides(regions: np.ndarray, count: int, mask: np.ndarray, depth_m: np.ndarray, k: Intrinsics,
+                config: PeopleConfig) -> np.ndarray:
+    """(h, w) int64: 2 r and 2 r + 1 left and right of the column between two heads in each region r
+    (a connected part of the bridged mask) whose mask is two people side by side (`PeopleConfig`'s pair
+    rule), 0 elsewhere. Measured on the whole region's mask, so that heads a depth jump parts from the
+    body still count."""
+    sides = np.zeros(regions.shape, np.int64)
+    if count > 64:  # a noisy mask: leave it as it is
+        return sides
+    valid = (regions > 0) & mask & (depth_m > 0)
+    n = np.bincount(regions[valid], minlength=count)
+    depth_sum = np.bincount(regions[valid], weights=depth_m[valid], minlength=count)
+    for r, box in enumerate(find_objects(regions, max_label=count - 1), start=1):
+        if box is None or not n[r]:
+            continue
+        z = depth_sum[r] / n[r]
+        region = regions[box] == r
+        part = region & mask[box]
+        height, width = part.shape
+        if width * z / k.fx < config.pair_min_width_m:
+            continue
+        filled = part.any(axis=0)
+        top = np.where(filled, part.argmax(axis=0), height).astype(np.float64)
+        bottom = np.where(filled, height - part[::-1].argmax(axis=0), 0)
+        gap = max(1, round(config.pair_head_gap_m / 2 * k.fx / z))  # each head at least half the gap from the cut
+        cuts = np.arange(gap, width - gap)
+        if not len(cuts):
+            continue
+        left_top, right_top = np.minimum.accumulate(top), np.minimum.accumulate(top[::-1])[::-1]
+        drop = np.where(filled[cuts], top[cuts] - np.maximum(left_top[cuts - gap], right_top[cuts + gap]), -np.inf)
+        needed = config.pair_head_drop_m * k.fy / z
+        run = np.cumsum(np.r_[True, drop[1:] != drop[:-1]]) - 1  # stretches of equal drop
+        middle = (np.bincount(run, weights=cuts) / np.bincount(run))[run]
+        order = np.lexsort((np.abs(cuts - middle), -drop))  # deepest first, each stretch from its middle
+        for cut in cuts[order][:int(np.sum(drop >= needed))]:
+            heads = (int(np.argmin(top[:cut - gap + 1])), cut + gap + int(np.argmin(top[cut + gap:])))
+            # a person's head stands on a body: the columns around each head reach far down (a hand's do not)
+            if all(bottom[max(0, c - gap):c + gap + 1].max() - top[c] >= config.pair_min_height * height for c in heads):
+                break
+        else:
+            continue
+        right = np.zeros_like(part)
+        right[:, cut:] = True
+        sides[box][region] = np.where(right[region], 2 * r + 1, 2 * r)
+    return sides
 
 
 def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrinsics, *,
