@@ -1,7 +1,7 @@
 """End-to-end FPS of `hdes run` beside the network-only FPS measured in the same run, with the
 median time of each pipeline stage.
 
-    python benchmarks/run_speed.py [--frames 100] [--backends openvino] [--threads 2] [--json docs/run_speed.json]
+    python benchmarks/run_speed.py [--frames 100] [--repeats 3] [--backends openvino] [--threads 2] [--json docs/run_speed.json]
 
 Cases: 240x320 frames with JSON lines only, 480x640 frames with JSON lines only, and 240x320
 frames with the annotated video and JSON lines. The clip is synthetic (cad60, approach scenario)
@@ -10,7 +10,9 @@ backend and run at their own input size (the Predictor resizes). "Network only" 
 backend's forward pass on a preprocessed frame (runs / their total time, like the end-to-end rate:
 on a loaded machine a median would hide the slow runs that the end-to-end rate pays for), measured
 before and after each case (their mean), so that both rates see the same machine load. Each case
-also records the median and the mean time of every stage (`hdes run --profile`).
+also records the median and the mean time of every stage (`hdes run --profile`). With --repeats
+the cases run that many rounds, interleaved, and "cases" gives each case's median over the rounds
+(a shared VM's speed drifts by 10-20 % within minutes; the kept share drifts less).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from hdes.data.format import write_text
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.benchmark import BACKEND_SPECS, cpu_name
 from hdes.deploy.export import export_checkpoint
@@ -61,6 +64,7 @@ def upscaled(video: Path, out: Path, size: tuple[int, int]) -> Path:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=100)
+    parser.add_argument("--repeats", type=int, default=1, help="rounds of all cases, interleaved (default: %(default)s)")
     parser.add_argument("--backends", default="openvino", help=f"comma separated: {', '.join(BACKEND_SPECS)}")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
@@ -85,22 +89,41 @@ def main() -> None:
                                          tmp / f"m-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}",
                                          precision=precision, input_hw=size, calib=tmp / "cad60")
             predictor = Predictor(path, backend=backend, threads=args.threads)
-            for label, output, draw in CASES:
-                frame_hw = tuple(int(v) for v in label.split("x"))
-                before = network_fps(predictor, frame_hw)
-                summary = run(str(clips[label]), predictor,
-                              RunConfig(out=tmp / f"out-{spec}-{label}-{draw}", draw=draw))
-                network = (before + network_fps(predictor, frame_hw)) / 2
-                row = {"backend": spec, "frames": label, "output": output, "end_to_end_fps": round(summary.fps, 1),
-                       "network_only_fps": round(network, 1), "kept": round(summary.fps / network, 3),
-                       "frames_processed": summary.frames,
-                       "stages_ms": {stage: round(ms, 3) for stage, ms in summary.profile().items()},
-                       "stages_mean_ms": {stage: round(float(np.mean(summary.stage_ms[stage])), 3)
-                                          for stage in summary.profile()}}
-                results["runs"].append(row)
-                print(json.dumps(row), flush=True)
+            for round_ in range(1, args.repeats + 1):
+                for label, output, draw in CASES:
+                    row = {"backend": spec, "round": round_, **measure(predictor, clips[label], label, output, draw,
+                                                                       tmp / f"out-{spec}-{label}-{draw}-{round_}")}
+                    results["runs"].append(row)
+                    print(json.dumps(row), flush=True)
+    results["cases"] = [median_case([r for r in results["runs"] if (r["backend"], r["frames"], r["output"]) == case])
+                        for case in dict.fromkeys((r["backend"], r["frames"], r["output"]) for r in results["runs"])]
+    for case in results["cases"]:
+        print(json.dumps(case), flush=True)
     if args.json:
-        args.json.write_text(json.dumps(results, indent=2) + "\n")
+        write_text(args.json, json.dumps(results, indent=2) + "\n")
+
+
+def measure(predictor: Predictor, clip: Path, label: str, output: str, draw: bool, out: Path) -> dict:
+    """One case: `hdes run` on the clip, between two network-only measurements."""
+    frame_hw = tuple(int(v) for v in label.split("x"))
+    before = network_fps(predictor, frame_hw)
+    summary = run(str(clip), predictor, RunConfig(out=out, draw=draw))
+    network = (before + network_fps(predictor, frame_hw)) / 2
+    return {"frames": label, "output": output, "end_to_end_fps": round(summary.fps, 1),
+            "network_only_fps": round(network, 1), "kept": round(summary.fps / network, 3),
+            "frames_processed": summary.frames,
+            "stages_ms": {stage: round(ms, 3) for stage, ms in summary.profile().items()},
+            "stages_mean_ms": {stage: round(float(np.mean(summary.stage_ms[stage])), 3) for stage in summary.profile()}}
+
+
+def median_case(rounds: list[dict]) -> dict:
+    """A case's median over its rounds: rates, kept share and each stage's median time."""
+    median = lambda values: round(float(np.median(values)), 3)  # noqa: E731
+    return {"backend": rounds[0]["backend"], "frames": rounds[0]["frames"], "output": rounds[0]["output"],
+            "rounds": len(rounds), **{key: median([r[key] for r in rounds])
+                                      for key in ("end_to_end_fps", "network_only_fps", "kept")},
+            "kept_range": [min(r["kept"] for r in rounds), max(r["kept"] for r in rounds)],
+            "stages_ms": {stage: median([r["stages_ms"][stage] for r in rounds]) for stage in rounds[0]["stages_ms"]}}
 
 
 if __name__ == "__main__":

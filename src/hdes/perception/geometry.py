@@ -134,19 +134,15 @@ def fit_ground_plane(depth_m: np.ndarray, k: Intrinsics, *, exclude: np.ndarray 
     if len(points) > max_points:
         points = points[rng.choice(len(points), max_points, replace=False)]
     tolerance = 0.03 + 0.02 * points[:, 2]  # metres: grows with depth like the depth error
-    best, best_count = None, 0
-    for _ in range(iterations):
-        a, b, c = points[rng.choice(len(points), 3, replace=False)]
-        normal = np.cross(b - a, c - a)
-        norm = np.linalg.norm(normal)
-        if norm < 1e-9:
-            continue
-        normal = normal / norm * (1 if normal[1] > 0 else -1)
-        if normal[1] < 0.5:  # a wall or a table edge, not the floor
-            continue
-        inliers = np.abs(points @ normal - normal @ a) < tolerance
-        if inliers.sum() > best_count:
-            best, best_count = inliers, int(inliers.sum())
+    a, b, c = points[rng.integers(0, len(points), (3, iterations))]  # all hypotheses at once: (iterations, 3) each
+    normals = np.cross(b - a, c - a)
+    norms = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = normals / np.maximum(norms, 1e-12) * np.where(normals[:, 1:2] > 0, 1, -1)
+    floor_like = (norms[:, 0] > 1e-9) & (normals[:, 1] >= 0.5)  # not a wall or a table edge, nor a degenerate triple
+    inliers = np.abs(points @ normals[floor_like].T - np.sum(normals[floor_like] * a[floor_like], axis=1)) \
+        < tolerance[:, None]
+    counts = inliers.sum(axis=0)
+    best, best_count = (inliers[:, int(np.argmax(counts))], int(counts.max())) if len(counts) else (None, 0)
     if best is None or best_count < max(30, 0.15 * len(points)):
         return None
     inliers = points[best]

@@ -66,10 +66,8 @@ class _Track:
     def predict(self, dt: float, accel: float) -> None:
         f = np.eye(6)
         f[:3, 3:] = dt * np.eye(3)
-        q1 = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * accel**2  # white-noise acceleration
-        q = np.zeros((6, 6))
-        for axis in range(3):
-            q[np.ix_([axis, axis + 3], [axis, axis + 3])] = q1
+        # white-noise acceleration, each axis alike: [[dt^4/4, dt^3/2], [dt^3/2, dt^2]] a^2 on (position, velocity)
+        q = np.kron(np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * accel**2, np.eye(3))
         self.state = f @ self.state
         self.cov = f @ self.cov @ f.T + q
 
