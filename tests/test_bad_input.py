@@ -57,6 +57,9 @@ CLI_CASES = [
     ("data check {meta_only}", "index.jsonl: missing; the dataset is unfinished: rerun the `hdes data synth`", 2),
     ("train --data {mixed} --out {tmp}/run-mixed --batch-size 2 --workers 0 --max-steps 1",
      "frames of 2 sizes (64x40, 64x48) cannot be batched at native size; pass --resize HxW", 2),
+    # a distance source that does not exist
+    ("run {image} --out {tmp}/run-fuse --fuse network,lidar",
+     "--fuse network,lidar: give network and any of ground_plane, height_prior, comma separated", 2),
     # weights whose stored fusion calibration is damaged
     ("run {image} --out {tmp}/run-fusion --model {bad_fusion}",
      "bad_fusion.safetensors: fusion calibration {'rel_sigma': {'network': -1.0}}: needs a positive rel_sigma", 2),

@@ -120,6 +120,33 @@ def test_ground_plane_distance_is_exact_on_clean_depth(synthetic_frames):
         GroundPlane.from_mounting(-1.0, 10.0)
 
 
+class _ExactPredictor:
+    """A predictor that returns the frame's true depth and person mask (for the geometry alone)."""
+
+    def __init__(self, depth, instances):
+        self.depth, self.instances = depth, instances
+
+    def predict(self, rgb, intrinsics=None):
+        from hdes.deploy.processing import Prediction
+
+        mask = self.instances > 0
+        return Prediction(self.depth, mask.astype(np.float32), mask, rgb.shape[:2])
+
+
+@pytest.mark.parametrize("fuse, height_prior_fused", [(None, False), (("network", "ground_plane", "height_prior"), True)])
+def test_the_height_prior_is_measured_always_and_fused_only_when_asked(synthetic_frames, fuse, height_prior_fused):
+    from hdes.perception.perceive import Perception, PerceptionConfig
+
+    rgb, depth, instances, record = synthetic_frames[0]
+    options = {} if fuse is None else {"fuse_sources": fuse}
+    config = PerceptionConfig(intrinsics=record.intrinsics.as_tuple(), camera_height_m=record.extra["camera_height_m"],
+                              camera_pitch_deg=record.extra["camera_pitch_deg"], **options)
+    people = Perception(_ExactPredictor(depth, instances), config)(rgb, 0.0).people
+    assert people and all(p.distance_sources_m["height_prior"] is not None for p in people)
+    assert any("ground_plane" in p.distance_sources for p in people)
+    assert any("height_prior" in p.distance_sources for p in people) == height_prior_fused
+
+
 def _person(x_m: float, z_m: float, box) -> Person:
     return Person(id=1, distance_m=z_m, nearest_m=z_m, centroid_m=(x_m, 0.0, z_m), bearing_deg=0.0, bbox=box,
                   pixels=100, too_close=False, distance_raw_m=z_m)

@@ -227,6 +227,7 @@ def _run(args: argparse.Namespace) -> int:
     perception = PerceptionConfig(intrinsics=intrinsics, hfov_deg=args.hfov, camera=args.camera,
                                   camera_height_m=args.camera_height, camera_pitch_deg=args.camera_pitch,
                                   warn_distance_m=args.warn_distance, warn_ttc_s=args.warn_ttc,
+                                  fuse_sources=tuple(args.fuse.split(",")) if args.fuse else PerceptionConfig.fuse_sources,
                                   track=not args.no_track)
     config = RunConfig(out=args.out, perception=perception, show=args.show, json_stdout=args.json,
                        max_frames=args.max_frames, draw=not args.no_draw)
@@ -359,8 +360,8 @@ def _add_run_commands(commands) -> None:
     r = commands.add_parser(
         "run", help="depth, person masks and each person's distance on images, videos or a camera",
         description="Run the model on SOURCE (an image, a folder of images, a video file or a camera index) and "
-                    "report every person: track id, distance (median depth, fused with the floor and body "
-                    "height when --camera-height is given, smoothed over the track), radial velocity, time to "
+                    "report every person: track id, distance (median depth, fused with the feet on the floor "
+                    "when --camera-height is given, smoothed over the track), radial velocity, time to "
                     "contact, nearest point, 3D centroid, bearing and box. Writes an annotated video (or PNGs "
                     "for images) and people.jsonl to --out; without --out or --json, one line per frame.")
     r.add_argument("source", help="image, folder, video file or camera index (0, 1, ...)")
@@ -369,10 +370,13 @@ def _add_run_commands(commands) -> None:
     r.add_argument("--show", action="store_true", help="show the annotated frames in a window")
     r.add_argument("--json", action="store_true", help="print each frame's JSON line to stdout")
     r.add_argument("--camera-height", type=float, metavar="M",
-                   help="camera height above the floor: adds distances from the feet on the floor and from "
-                        "body height, fused with the network's (the pitch is fitted from the depth)")
+                   help="camera height above the floor: adds distances from the feet on the floor (fused with "
+                        "the network's; see --fuse) and from body height (the pitch is fitted from the depth)")
     r.add_argument("--camera-pitch", type=float, metavar="DEG", help="camera tilt, down positive (with "
                                                                      "--camera-height; default: fitted)")
+    r.add_argument("--fuse", metavar="SOURCES",
+                   help="distance sources fused with --camera-height, comma separated: network, ground_plane, "
+                        "height_prior (default: network,ground_plane; all three are reported in people.jsonl)")
     r.add_argument("--warn-distance", type=float, metavar="M", help="flag people nearer than M metres")
     r.add_argument("--warn-ttc", type=float, metavar="S",
                    help="also flag people approaching so fast that they arrive within S seconds")

@@ -15,8 +15,8 @@ import numpy as np
 
 from ..cameras import DEFAULT_CAMERA
 from ..deploy.processing import Prediction
-from .geometry import (DEFAULT_FUSION, FusionCalibration, GroundPlane, fit_ground_plane, foot_distance,
-                       fuse_distances, height_prior_distance)
+from .geometry import (DEFAULT_FUSION, DISTANCE_SOURCES, FusionCalibration, GroundPlane, fit_ground_plane,
+                       foot_distance, fuse_distances, height_prior_distance)
 from .people import PeopleConfig, Person, find_people, intrinsics_for
 from .tracking import PersonTracker, TrackerConfig
 
@@ -31,6 +31,10 @@ class PerceptionConfig:
     warn_distance_m: float | None = None  # flag people nearer than this ...
     warn_ttc_s: float | None = None  # ... or about to be (time to contact below this)
     people: PeopleConfig = PeopleConfig()  # what in the person mask is a person
+    # the distance sources fused (all three are measured and reported): the height prior is left out
+    # by default because fusing it raised the error on the development clips (its errors follow the
+    # foot point's, like the ground plane's, plus the unknown body height and posture: docs/BENCHMARKS.md)
+    fuse_sources: tuple[str, ...] = ("network", "ground_plane")
     track: bool = True
     tracker: TrackerConfig = TrackerConfig()
     refit_every: int = 10  # frames between floor-plane fits (the camera is assumed mounted)
@@ -60,6 +64,9 @@ class Perception:
             self.plane = GroundPlane.from_mounting(config.camera_height_m, config.camera_pitch_deg)
         elif config.camera_pitch_deg is not None:
             raise ValueError("--camera-pitch needs --camera-height (the floor's distance below the camera)")
+        if "network" not in config.fuse_sources or not set(config.fuse_sources) <= set(DISTANCE_SOURCES):
+            raise ValueError(f"--fuse {','.join(config.fuse_sources)}: give network and any of "
+                             f"{', '.join(DISTANCE_SOURCES[1:])}, comma separated")
         self._frames = 0
         self.fusion = fusion_calibration(predictor)
 
@@ -129,7 +136,8 @@ class Perception:
             whole = foot is not None and y0 > 1 and (y1 - y0) >= 1.6 * (x1 - x0)  # upright, head in view
             sources["height_prior"] = (height_prior_distance(person.foot_px, y0 - 0.5, plane, self.intrinsics)
                                        if whole else None)
-        distance, sigma, used = fuse_distances(sources, self.fusion)
+        fused = self.config.fuse_sources
+        distance, sigma, used = fuse_distances({name: sources[name] for name in fused if name in sources}, self.fusion)
         scale = distance / network
         x, y, z = person.centroid_m
         position = (x / z * distance, y / z * distance, distance)  # the centroid's ray at the fused distance
