@@ -16,4 +16,7 @@ $HDES data synth --out $RUNS/data/v5-cad60 --preset cad60 --frames 12000 --worke
 $HDES data synth --out $RUNS/data/v5-epfl --preset epfl --frames 4000 --width 256 --height 212 --workers 2 --seed 303
 $HDES data synth --out $RUNS/data/v6-robot --preset robot --frames 4000 --width 320 --height 240 --workers 2 --seed 304
 $HDES data synth --out $RUNS/data/v7-cad60 --preset cad60 --frames 12000 --workers 2 --seed 305
+# stage 9's new sets (sitting 8): more EPFL-like scenes (1-5 people, the weakest test set) and robot-camera scenes
+$HDES data synth --out $RUNS/data/v9-epfl --preset epfl --frames 8000 --width 256 --height 212 --workers 2 --seed 306
+$HDES data synth --out $RUNS/data/v9-robot --preset robot --frames 4000 --width 320 --height 240 --workers 2 --seed 307
 bash scripts/install_real_photos.sh
