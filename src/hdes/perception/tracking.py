@@ -30,7 +30,9 @@ class TrackerConfig:
     gate_m: float = 1.0  # a detection farther than this from a track's prediction (plus max_speed_mps
     max_speed_mps: float = 2.5  # times the time since it was last seen) cannot continue it ...
     min_iou: float = 0.3  # ... unless their boxes overlap at least this much
-    accel_mps2: float = 0.5  # process noise: typical acceleration of a walking person
+    # process noise: typical acceleration of a walking person; 1.0 on the development clips (sitting 8,
+    # stage 8): fused + smoothed 4.5 % against 4.8 % at 0.5, the approach speed as good (0.21 m/s), 5.3 % at 0.3
+    accel_mps2: float = 1.0
     velocity_after_frames: int = 5  # a track reports velocity and time to contact from this age on
     lateral_sigma_m: float = 0.05  # measurement noise across the line of sight, beside the fused depth's
     approach_mps: float = 0.1  # below this approach speed there is no time to contact
