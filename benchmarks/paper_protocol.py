@@ -15,6 +15,7 @@ import argparse
 import json
 from pathlib import Path
 
+from hdes.data.format import write_text
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.predictor import default_model_path
 from hdes.engine.checkpoint import load_checkpoint
@@ -23,6 +24,9 @@ from hdes.engine.evaluate import format_table, run_evaluation
 from hdes.engine.trainer import train
 
 PAPER_TABLE6 = {"rmse": 0.1526, "delta1": 0.9872, "people_iou": 0.9682}
+#: what the fine-tune takes from the shipped weights' training: the architecture, the camera and the loss
+SHIPPED_FIELDS = ("model", "model_options", "canonical_focal_ratio", "depth_loss", "silog_lambda", "person_depth_weight",
+                  "person_distance_weight", "seg_at_label_size", "person_iou_weight")
 
 
 def main() -> None:
@@ -41,8 +45,7 @@ def main() -> None:
     config = TrainConfig(data=str(data), out=str(run), init=str(args.weights), resize=(120, 160),
                          recipe=resolve_recipe("finetune", epochs=max(1, args.steps * 16 // int(args.frames * 0.9)),
                                                batch_size=16, lr=5e-4, schedule="cosine"),
-                         canonical_focal_ratio=shipped.canonical_focal_ratio, depth_loss=shipped.depth_loss,
-                         person_depth_weight=shipped.person_depth_weight, ckpt_every_steps=50)
+                         ckpt_every_steps=50, **{name: getattr(shipped, name) for name in SHIPPED_FIELDS})
     train(config, resume=(run / "last.pt").exists(), stop_after_steps=args.steps)
     results = {}
     for name, weights in (("shipped, not fine-tuned", args.weights), ("fine-tuned on the 90 %", run / "last.pt")):
@@ -50,7 +53,7 @@ def main() -> None:
         run_evaluation(weights, data, split="test", json_out=out)
         results[name] = json.loads(out.read_text())
     results["paper, Table 6 (CAD-60)"] = dict(PAPER_TABLE6)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    write_text(args.out, json.dumps(results, indent=2) + "\n")
     print(format_table(results, title="paper's protocol"))
 
 
