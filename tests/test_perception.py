@@ -1,6 +1,8 @@
 """People from a weak network's masks and tracks over them: small blobs, broken bodies, flickering
 false people and weak detections (scripted masks and clips with known answers)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -91,3 +93,19 @@ def test_a_person_with_a_flickering_fragment_keeps_one_track_and_gets_no_twin():
     assert counts == [1] * 12 and len(tracks) == 1
     assert people[0].distance_m == pytest.approx(z, rel=0.05)
     assert people[0].radial_velocity_mps == pytest.approx(-2.0, abs=0.3)
+
+
+def test_a_track_carries_its_persons_geometry_scale_into_frames_the_network_alone_measures():
+    """Five frames with the floor (fused 10 % nearer than the network), then the feet leave the image:
+    the network's distance is rescaled by the learnt ratio, and the sources say so."""
+    tracker = PersonTracker(TrackerConfig(min_hits=1, scale_gain=0.5))
+    for step in range(5):
+        fused = replace(_detection(3.6, (40, 20, 60, 100)), distance_sources_m={"network": 4.0, "ground_plane": 3.6},
+                        distance_sources=("network", "ground_plane"))
+        tracker.update([fused], 0.1 * step)
+    alone = replace(_detection(4.0, (40, 20, 60, 100)), centroid_m=(0.2, 0.0, 4.0), distance_sources_m={"network": 4.0})
+    (person,) = tracker.update([alone], 0.5)
+    assert person.distance_raw_m == pytest.approx(3.6) and person.centroid_m == pytest.approx((0.18, 0.0, 3.6))
+    assert person.distance_sources == ("network", "track_scale") and person.distance_sources_m["track_scale"] == pytest.approx(3.6)
+    (plain,) = PersonTracker(TrackerConfig(min_hits=1, scale_gain=0.0)).update([alone], 0.0)
+    assert plain.distance_raw_m == 4.0 and plain.distance_sources == ("network",)

@@ -34,6 +34,10 @@ class TrackerConfig:
     # stage 8): fused + smoothed 4.5 % against 4.8 % at 0.5, the approach speed as good (0.21 m/s), 5.3 % at 0.3
     accel_mps2: float = 1.0
     velocity_after_frames: int = 5  # a track reports velocity and time to contact from this age on
+    # each track learns its person's ratio of the geometry-fused distance to the network's (a running
+    # mean with this weight on the newest frame) and applies it to frames the network alone measures
+    # (feet cut by the border or hidden): "track_scale" among the sources; 0 turns it off
+    scale_gain: float = 0.3
     lateral_sigma_m: float = 0.05  # measurement noise across the line of sight, beside the fused depth's
     approach_mps: float = 0.1  # below this approach speed there is no time to contact
 
@@ -61,6 +65,7 @@ class _Track:
         self.seen_s = timestamp_s
         self.age = 1
         self.missed = 0
+        self.scale: float | None = None  # fused / network distance of this person, learnt where geometry applied
 
     def predicted(self, dt: float) -> np.ndarray:
         return self.state[:3] + dt * self.state[3:]
@@ -105,6 +110,7 @@ class PersonTracker:
         distance standard deviation (m). Returns the people of confirmed tracks, with the track fields
         filled, in the order given."""
         c = self.config
+        people = list(people)  # matched people may come back rescaled (`_scaled`)
         dt = 0.0 if self._last_s is None else max(0.0, timestamp_s - self._last_s)
         self._last_s = timestamp_s
         self._frames += 1
@@ -121,7 +127,8 @@ class PersonTracker:
         track_of: dict[int, _Track] = {}
         for t, d in matches:
             track = self.tracks[t]
-            track.correct(positions[d], noises[d])
+            people[d] = self._scaled(people[d], track)
+            track.correct(np.asarray(people[d].centroid_m, np.float64), noises[d])
             track.box, track.seen_s, track.missed = np.asarray(people[d].bbox, np.float64), timestamp_s, 0
             track.age += 1
             track_of[d] = track
@@ -140,6 +147,24 @@ class PersonTracker:
         starting = self._frames <= c.min_hits
         return [self._report(person, track_of[d]) for d, person in enumerate(people)
                 if d in track_of and (track_of[d].age >= c.min_hits or starting)]
+
+    def _scaled(self, person: Person, track: _Track) -> Person:
+        """Learns the track's distance ratio from a person measured with geometry, or applies it to a
+        person the network alone measured (its distance and centroid rescaled)."""
+        gain, network = self.config.scale_gain, person.distance_sources_m.get("network")
+        if not gain or not network:
+            return person
+        if len(person.distance_sources) > 1:  # the ground plane (or the height prior) joined the network
+            ratio = person.distance_raw_m / network
+            track.scale = ratio if track.scale is None else (1 - gain) * track.scale + gain * ratio
+            return person
+        if track.scale is None:
+            return person
+        factor = track.scale * network / person.distance_raw_m
+        return replace(person, distance_m=person.distance_m * factor, distance_raw_m=person.distance_raw_m * factor,
+                       nearest_m=person.nearest_m * factor, centroid_m=tuple(v * factor for v in person.centroid_m),
+                       distance_sources_m={**person.distance_sources_m, "track_scale": track.scale * network},
+                       distance_sources=(*person.distance_sources, "track_scale"))
 
     def _noise(self, position: np.ndarray, sigma_m: float) -> np.ndarray:
         """Variances (m^2) of a measured position: the depth error scales x and y with z."""
