@@ -10,9 +10,10 @@
   selection sets it beats the committed weights by --metric without a lower People IoU, or
   (since sitting 6, set before stage 7 was trained) it is worse by --metric by at most
   --tolerance while its People IoU is higher by at least --iou-margin. The selection sets:
-  200 fresh CAD-60-like and 200 EPFL-like scenes at native resolution, one scene per frame
+  400 fresh CAD-60-like and 400 EPFL-like scenes at native resolution, one scene per frame
   (seeds 8000 and 8001: not the model card's test seeds 9000+, so the test sets never choose
-  the weights). RUN's own validation split is scored and printed too, but does not decide: a
+  the weights; 200 each up to stage 8, whose medians moved by about half a point between
+  near-equal weights: the first 200 scenes are the same). RUN's own validation split is scored and printed too, but does not decide: a
   split of 10-15 scenes in clips of 20 frames moved the shipped weights' distance error between
   8.9 % and 18.4 %, while the 200-scene set gives 13.9 %. All are scored here, on the same
   frames, with `hdes eval`'s code.
@@ -34,8 +35,8 @@ from hdes.engine.config import VAL_METRICS, TrainConfig
 from hdes.engine.evaluate import run_evaluation
 
 LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
-SELECTION = {"cad60": SynthConfig(preset="cad60", frames=200, seed=8000, sequence_length=1),
-             "epfl": SynthConfig(preset="epfl", frames=200, seed=8001, sequence_length=1)}
+SELECTION = {"cad60": SynthConfig(preset="cad60", frames=400, seed=8000, sequence_length=1),
+             "epfl": SynthConfig(preset="epfl", frames=400, seed=8001, sequence_length=1)}
 
 
 def score(weights: Path, data: str, split: str) -> dict:
