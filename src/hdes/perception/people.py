@@ -102,7 +102,8 @@ def split_instances(mask: np.ndarray, depth_m: np.ndarray, k: Intrinsics, config
                     *, min_pixels: int | None = None) -> np.ndarray:
     """(h, w) bool mask -> (h, w) int32 instance ids (1..N, largest first): connected components,
     split further where neighbouring depths differ by more than config.depth_jump_m (more beyond
-    2.5 m: depth_jump_m * depth / 2.5), parts of one person joined again (`PeopleConfig`).
+    2.5 m: depth_jump_m * depth / 2.5) and between the heads of two people side by side, parts of
+    one person joined again (`PeopleConfig`).
 
     k: intrinsics at the mask's resolution; min_pixels (default config.min_pixels) counts mask pixels.
     Gaps of a few percent of the image height (a mask broken at the neck or the waist) are bridged
