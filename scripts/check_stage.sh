@@ -7,6 +7,8 @@
 #    it, else the shipped weights are restored ("held back").
 # 3. Fresh-scene test sets (seeds 9000+) and the real-footage check at the network's input and at
 #    480x640, written to docs/*_STAGE.json and pictures. Real footage is measured, never used to choose.
+# 4. The learning curve (docs/learning_curve_STAGE.png) and the run's log (docs/training_log_STAGE.csv):
+#    committed with the rest, they outlive the run folder (sitting 8 got a fresh machine without stage 8's).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUN=${1:?usage: check_stage.sh RUN STAGE [last|best]}
@@ -31,3 +33,5 @@ $PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --out docs/real_footage_$S
   --sheet docs/real_footage_$STAGE.png
 $PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --input-hw 480x640 --out docs/real_footage_${STAGE}_480x640.json \
   --sheet docs/real_footage_${STAGE}_480x640.png
+$PYTHON scripts/learning_curve.py "$RUN" --out docs/learning_curve_$STAGE.png
+cp "$RUN/log.csv" docs/training_log_$STAGE.csv
