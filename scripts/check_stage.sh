@@ -33,5 +33,5 @@ $PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --out docs/real_footage_$S
   --sheet docs/real_footage_$STAGE.png
 $PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --input-hw 480x640 --out docs/real_footage_${STAGE}_480x640.json \
   --sheet docs/real_footage_${STAGE}_480x640.png
-$PYTHON scripts/learning_curve.py "$RUN" --out docs/learning_curve_$STAGE.png
 cp "$RUN/log.csv" docs/training_log_$STAGE.csv
+$PYTHON scripts/learning_curve.py "$RUN" --out docs/learning_curve_$STAGE.png

@@ -241,9 +241,7 @@ def _pair_sides(regions: np.ndarray, count: int, mask: np.ndarray, depth_m: np.n
                 break
         else:
             continue
-        right = np.zeros_like(part)
-        right[:, cut:] = True
-        sides[box][region] = np.where(right[region], 2 * r + 1, 2 * r)
+        sides[box][region] = 2 * r + (np.nonzero(region)[1] >= cut)  # 2 r left of the cut, 2 r + 1 right
     return sides
 
 
