@@ -18,14 +18,15 @@
 # better, its CAD-60-like distances 0.57 points worse than stage 5's, and it was not shipped.
 # Stage 8 continued stage 7 on the same data with the person distance loss x3 (a 300-step ablation
 # from stage 7 chose it: docs/loss_ablation_stage7.json), 1 epoch at peak lr 2e-4; it was shipped.
-# Stage 9 (this script) continues stage 8 with its recipe on stage 8's data plus 8000 EPFL-like and
-# 4000 robot-camera frames (v9 sets: about 52 600 training frames), 1 epoch at peak lr 2e-4.
-# At the end: bash scripts/check_stage.sh runs/v9-hdesnet stage9 last (release checks), then commit.
+# Stage 9 continued stage 8 with its recipe on stage 8's data plus 8000 EPFL-like and 4000
+# robot-camera frames (v9 sets: about 52 600 training frames), 1 epoch at peak lr 2e-4; not shipped.
+# Stage 10 (this script) continues stage 9 on the same data with the person distance loss x6.
+# At the end: bash scripts/check_stage.sh runs/v10-hdesnet stage10 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v9-hdesnet}
+RUN=${RUN:-$RUNS/v10-hdesnet}
 # where the stage starts: the latest fp32 weights committed by the last sitting, else the v1 weights
 INIT=${INIT:-checkpoints/hdesnet_latest_fp32.safetensors}
 [ -f "$INIT" ] || INIT=src/hdes/weights/hdesnet_cad60.safetensors
@@ -38,7 +39,7 @@ else
   $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
     $RUNS/data/v5-cad60 $RUNS/data/v5-epfl $RUNS/data/v6-robot $RUNS/data/v7-cad60 $RUNS/data/v9-epfl $RUNS/data/v9-robot \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
-    --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
+    --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 6 \
     --seg-at-label-size --person-iou-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 \
     --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --seed 0
