@@ -36,11 +36,12 @@ MIN_PIXELS = 20
 RIDGE = (1.0, 10.0, 100.0)
 
 
-def person_rows(model: torch.nn.Module, data: Path, split: str | None, frames: int) -> tuple[np.ndarray, np.ndarray]:
-    """(N, F) features and (N,) log true distance of every person of the first `frames` frames
-    of `data` (its `split`, or all): features are the pooled decoder channels, log median
-    network depth (canonical units: their scale is a constant the fit absorbs), box height and
-    width, mask share and lowest row (fractions of the input)."""
+def person_rows(model: torch.nn.Module, data: Path, split: str | None, frames: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, F) features, (N,) log median network depth and (N,) log true distance of every person
+    of the first `frames` frames of `data` (its `split`, or all). The depth is in canonical units
+    (their scale is a constant the fits absorb); the features are the pooled decoder channels,
+    that log depth, box height and width, mask share and lowest row (fractions of the input)."""
     features: dict[str, torch.Tensor] = {}
     hook = model.decoder.register_forward_hook(lambda module, inputs, output: features.__setitem__("decoder", output))
     cache = open_frame_cache(data, INPUT_HW)
@@ -48,7 +49,7 @@ def person_rows(model: torch.nn.Module, data: Path, split: str | None, frames: i
     if split:
         keep = set((data / "splits" / f"{split}.txt").read_text().split())
         names = [n for n in names if n in keep]
-    rows, targets = [], []
+    rows, log_depths, targets = [], [], []
     for start in range(0, min(frames, len(names)), 32):
         batch = [cache.arrays_of(n) for n in names[start:min(start + 32, frames)]]
         image = torch.from_numpy(np.stack([b[0] for b in batch])).permute(0, 3, 1, 2).float() / 255
@@ -67,12 +68,12 @@ def person_rows(model: torch.nn.Module, data: Path, split: str | None, frames: i
                     continue
                 pooled = (decoder[b] * share).sum(axis=(1, 2)) / share.sum()
                 ys, xs = np.nonzero(mask)
-                rows.append(np.concatenate([pooled, [np.log(np.median(depth[b][at_output])),
-                                                     np.ptp(ys) / INPUT_HW[0], np.ptp(xs) / INPUT_HW[1],
+                log_depths.append(np.log(np.median(depth[b][at_output])))
+                rows.append(np.concatenate([pooled, [log_depths[-1], np.ptp(ys) / INPUT_HW[0], np.ptp(xs) / INPUT_HW[1],
                                                      mask.mean(), ys.max() / INPUT_HW[0]]]))
                 targets.append(np.log(np.median(true_m[mask])))
     hook.remove()
-    return np.array(rows), np.array(targets)
+    return np.array(rows), np.array(log_depths), np.array(targets)
 
 
 def median_relative(log_estimate: np.ndarray, log_truth: np.ndarray) -> float:
@@ -92,22 +93,20 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     model, _ = model_from_checkpoint(args.weights)
     model.eval()
-    x_train, y_train = person_rows(model, args.train_data, "train", args.train_frames)
-    x_test, y_test = person_rows(model, args.data, None, args.frames)
-    depth_column = x_train.shape[1] - 5  # the log median depth
-    scale = np.median(y_train - x_train[:, depth_column])  # canonical units -> metres, one constant
+    x_train, depth_train, y_train = person_rows(model, args.train_data, "train", args.train_frames)
+    x_test, depth_test, y_test = person_rows(model, args.data, None, args.frames)
+    scale = np.median(y_train - depth_train)  # canonical units -> metres, one constant
     result = {"weights": str(args.weights), "train_data": str(args.train_data), "data": str(args.data),
               "train_persons": len(y_train), "persons": len(y_test),
-              "median_of_depth": {"train": median_relative(x_train[:, depth_column] + scale, y_train),
-                                  "data": median_relative(x_test[:, depth_column] + scale, y_test)},
+              "median_of_depth": {"train": median_relative(depth_train + scale, y_train),
+                                  "data": median_relative(depth_test + scale, y_test)},
               "probe": {}}
     mean, std = x_train.mean(axis=0), x_train.std(axis=0) + 1e-6
-    design = lambda x: np.c_[(x - mean) / std, np.ones(len(x))]  # noqa: E731
-    a = design(x_train)
+    a, a_test = (np.c_[(x - mean) / std, np.ones(len(x))] for x in (x_train, x_test))  # standardised, with an offset
     for ridge in RIDGE:
         weights = np.linalg.solve(a.T @ a + ridge * np.eye(a.shape[1]), a.T @ y_train)
         result["probe"][f"ridge {ridge:g}"] = {"train": median_relative(a @ weights, y_train),
-                                               "data": median_relative(design(x_test) @ weights, y_test)}
+                                               "data": median_relative(a_test @ weights, y_test)}
     write_text(args.out, json.dumps(result, indent=2) + "\n")
     print(f"{len(y_train)} training persons, {len(y_test)} persons of {args.data}; median |relative error|:")
     print(f"  median of the depth: {result['median_of_depth']['train']:.1%} (training), "

@@ -13,8 +13,8 @@
   400 fresh CAD-60-like and 400 EPFL-like scenes at native resolution, one scene per frame
   (seeds 8000 and 8001: not the model card's test seeds 9000+, so the test sets never choose
   the weights; 200 each up to stage 8, whose medians moved by about half a point between
-  near-equal weights: the first 200 scenes are the same). RUN's own validation split is scored and printed too, but does not decide: a
-  split of 10-15 scenes in clips of 20 frames moved the shipped weights' distance error between
+  near-equal weights: the first 200 scenes are the same). RUN's own validation split is scored
+  and printed too, but does not decide: a split of 10-15 scenes in clips of 20 frames moved the shipped weights' distance error between
   8.9 % and 18.4 %, while the 200-scene set gives 13.9 %. All are scored here, on the same
   frames, with `hdes eval`'s code.
 """
