@@ -230,6 +230,9 @@ def test_demo_distances_match_ground_truth(demo_run):
     assert score.median_rel < 0.15
     result = score.summary()
     assert result["median_abs_rel"]["network"] < 0.2
+    by_sources = result["fused_smoothed_by_sources"]  # every matched person-frame, by what its distance fused
+    assert sum(group["person_frames"] for group in by_sources.values()) == score.matched
+    assert all(name.split("+")[0] == "network" for name in by_sources)
     records = [json.loads(line) for line in (out / "people.jsonl").read_text().splitlines()]
     walker_tracks = {p["track_id"] for r in records for p in r["people"] if p["track_age_frames"] >= 10}
     assert walker_tracks  # someone was tracked over half the clip

@@ -26,6 +26,8 @@ class PeopleScore:
     false: int = 0  # predicted people with no ground-truth person
     id_switches: int = 0  # a ground-truth person matched to another track id than before
     relative_errors: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))  # (est - gt) / gt
+    # the reported (fused, smoothed) distance's errors by the sources fused into it, e.g. "network+ground_plane"
+    by_sources: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     velocity_errors_mps: list[float] = field(default_factory=list)  # predicted - true, every tracked person
     approach_velocity_errors_mps: list[float] = field(default_factory=list)  # people approaching > 0.3 m/s
     ttc_relative_errors: list[float] = field(default_factory=list)  # approaching; none predicted counts 1.0
@@ -35,6 +37,8 @@ class PeopleScore:
             setattr(self, name, getattr(self, name) + getattr(other, name))
         for name, values in other.relative_errors.items():
             self.relative_errors[name].extend(values)
+        for name, values in other.by_sources.items():
+            self.by_sources[name].extend(values)
         self.velocity_errors_mps += other.velocity_errors_mps
         self.approach_velocity_errors_mps += other.approach_velocity_errors_mps
         self.ttc_relative_errors += other.ttc_relative_errors
@@ -54,6 +58,8 @@ class PeopleScore:
             "median_rel_bias": {name: _median(self.relative_errors[name]) for name in DISTANCES},
             "rel_sigma": {name: _robust_sigma(self.relative_errors[name]) for name in DISTANCES},
             "estimates": {name: len(self.relative_errors[name]) for name in DISTANCES},
+            "fused_smoothed_by_sources": {name: {"median_abs_rel": _median_abs(values), "person_frames": len(values)}
+                                          for name, values in sorted(self.by_sources.items())},
             "radial_velocity_median_abs_mps": _median_abs(self.velocity_errors_mps),
             "approach_velocity_median_abs_mps": _median_abs(self.approach_velocity_errors_mps),
             "ttc_median_abs_rel": _median_abs(self.ttc_relative_errors), "ttc_frames": len(self.ttc_relative_errors),
@@ -105,6 +111,8 @@ def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: floa
             for name, value in estimates.items():
                 if value is not None:
                     score.relative_errors[name].append((value - true.distance_m) / true.distance_m)
+            score.by_sources["+".join(person["distance_sources"])].append(
+                (person["distance_m"] - true.distance_m) / true.distance_m)
             series = true_distance[true.id]
             if person["radial_velocity_mps"] is None or step - 1 not in series or step + 1 not in series:
                 continue
