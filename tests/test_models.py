@@ -157,6 +157,38 @@ def test_refined_model_grows_from_unrefined_weights():
     assert refined.refine_seg[-1].weight.grad.abs().sum() > 0
 
 
+def test_a_wider_decoder_grows_from_narrower_weights():
+    """--init of a wider decoder (--model-option channels=...) from narrower weights: the same outputs
+    at first (the new channels are read with zero weights), the new channels learn, and a plain
+    load still says what does not fit."""
+    from hdes.engine.checkpoint import CheckpointError, load_weights
+
+    torch.manual_seed(0)
+    narrow = models.build("hdesnet", channels=16, refine=True).train()
+    with torch.no_grad():  # batch statistics into the running ones, so eval mode is not an identity BN
+        narrow(torch.rand(4, 3, 64, 96))
+    narrow.eval()
+    wide = models.build("hdesnet", channels=24, refine=True).eval()
+    checkpoint = {"model": narrow.state_dict(), "config": {"model": "hdesnet", "model_options": {
+        "channels": 16, "refine": True}}, "path": "w.pt"}
+    with pytest.raises(CheckpointError, match="w.pt: weights do not fit .*channels=16 there vs 24 here"):
+        load_weights(wide, checkpoint, "hdesnet", {"channels": 24, "refine": True})
+    load_weights(wide, checkpoint, "hdesnet", {"channels": 24, "refine": True}, grow=True)
+    image = torch.rand(2, 3, 64, 96)
+    with torch.no_grad():
+        before, after = narrow(image), wide(image)
+    assert torch.allclose(before["seg"], after["seg"], atol=1e-5)
+    assert torch.allclose(before["depth"], after["depth"], atol=1e-5)
+    wide.train()
+    labels = torch.randint(0, 2, (2, 32, 48))
+    total_loss(wide(image), torch.rand(2, 1, 32, 48) + 1, labels)["loss"].backward()
+    assert wide.depth_out.weight.grad[:, 16:].abs().sum() > 0  # the new channels' outgoing weights learn
+    wide_checkpoint = {**checkpoint, "model": wide.state_dict(), "config": {"model": "hdesnet", "model_options": {
+        "channels": 24, "refine": True}}}
+    with pytest.raises(CheckpointError, match="w.pt: a 24-channel decoder cannot shrink to 16 channels"):
+        load_weights(narrow, wide_checkpoint, "hdesnet", {"channels": 16, "refine": True}, grow=True)
+
+
 @pytest.mark.parametrize("backbone", models.BACKBONES)
 @pytest.mark.parametrize("output_stride", [16, 32])
 def test_backbones_and_output_stride(backbone, output_stride):

@@ -50,6 +50,7 @@ class HDESNet(DepthSegNet):
         aspp_config = resolve_aspp(aspp)
         high = self.backbone.high_channels
         # "w/o ASPP": a 1×1 projection stands in for the pyramid so the decoder is unchanged.
+        self.channels = channels  # of the context features and the decoder
         self.context = ASPP(high, channels, aspp_config) if aspp_config else conv_bn_act(high, channels, 1)
         self.decoder = nn.Sequential(
             DepthwiseSeparable(channels + self.backbone.low_channels, channels),
@@ -71,6 +72,38 @@ class HDESNet(DepthSegNet):
             nn.init.zeros_(self.refine_seg[-1].bias)
         self.refine = refine
 
+    def widened_state(self, state: dict[str, torch.Tensor], channels: int) -> dict[str, torch.Tensor]:
+        """Weights of a `channels`-wide decoder grown to this model's width, computing the same function.
+
+        Every tensor dimension made of k blocks of `channels` (ASPP branches, the decoder) plus a fixed
+        tail (the backbone's low features) keeps its old entries in their blocks; the new channels keep
+        this model's initial weights for what they compute, and zero weights where old channels would
+        read them (Net2WiderNet with zero outgoing weights), so they start silent and learn.
+        """
+        grown, width = self.state_dict(), self.channels
+        if channels == width:
+            return state
+        if channels > width:
+            raise ValueError(f"a {channels}-channel decoder cannot shrink to {width} channels; train the narrower "
+                             f"one from scratch or pass --model-option channels={channels}")
+        widened = {}
+        for name, old in state.items():
+            new = grown.get(name)
+            if new is None or new.shape == old.shape:
+                widened[name] = old
+                continue
+            if new.dim() != old.dim():
+                raise ValueError(f"{name}: {tuple(old.shape)} cannot grow to {tuple(new.shape)}")
+            index = [_grown_positions(o, n, channels, width) for o, n in zip(old.shape, new.shape)]
+            out = new.clone()
+            if out.dim() == 4 and out.shape[1] != old.shape[1]:  # a convolution reading the new channels
+                silent = torch.ones(out.shape[1], dtype=torch.bool)
+                silent[index[1]] = False
+                out[:, silent] = 0
+            out[torch.meshgrid(*index, indexing="ij")] = old
+            widened[name] = out
+        return widened
+
     def predict(self, x: torch.Tensor) -> torch.Tensor:
         low, high = self.backbone(x)
         context = upsample_to(self.context(high), low)
@@ -86,6 +119,19 @@ class HDESNet(DepthSegNet):
             residual = self.refine_seg(torch.cat([self.refine_image(x), logits], dim=1))
             joint = torch.cat([joint[:, :1], logits + residual], dim=1)
         return joint
+
+
+def _grown_positions(old: int, new: int, channels: int, width: int) -> torch.Tensor:
+    """Where the `old` entries of a dimension go when each of its blocks of `channels` grows to
+    `width` (a fixed tail after the blocks keeps its size): (old,) indices into `new`."""
+    if old == new:
+        return torch.arange(old)
+    blocks, rest = divmod(new - old, width - channels)
+    if rest or blocks < 1 or old < blocks * channels:
+        raise ValueError(f"a dimension of {old} does not grow to {new} by {channels} -> {width} channels")
+    i = torch.arange(old)
+    inside = i < blocks * channels
+    return torch.where(inside, i // channels * width + i % channels, i + blocks * (width - channels))
 
 
 @register("hdesnet")
@@ -111,7 +157,8 @@ def hdesnet(
                    output_stride=output_stride, channels=channels, refine=refine)
 
 
-#: The paper's ablations and backbone variants, and this project's refinement, as options of `hdesnet`.
+#: The paper's ablations and backbone variants, and this project's refinement and wider decoders, as options
+#: of `hdesnet`.
 VARIANTS: dict[str, dict[str, object]] = {
     "hdesnet": {},
     "hdesnet-no-aspp": {"aspp": None},
@@ -124,4 +171,7 @@ VARIANTS: dict[str, dict[str, object]] = {
     "hdesnet-resnet50": {"backbone": "resnet50"},
     "hdesnet-vgg16": {"backbone": "vgg16"},
     "hdesnet-refine": {"refine": True},
+    # wider decoders on the refined model (the shipped one has 96 channels), grown from its weights by --init
+    "hdesnet-refine-c128": {"refine": True, "channels": 128},
+    "hdesnet-refine-c160": {"refine": True, "channels": 160},
 }
