@@ -13,6 +13,15 @@ background error, with a positive bias, means the network pulls people towards t
 the scene behind them. The same ratio over the person's interior (pixels more than one network
 output pixel from the person's edge; all its pixels where fewer than 20 are left) separates the
 depth blurred across the person's outline from an error in the person's own depth.
+
+The people's heights: for each person standing, walking or waving with its box inside the frame,
+its height (m) follows from the box and the camera's mounting in the frame's record (the true
+floor distance of its lowest row over the distance at which a 1 m person would span the box,
+`hdes.perception.geometry.height_prior_distance`). Reported: their spread, and how much of the
+network's error in the person's own depth (the interior's log ratio) the height explains (the
+least-squares slope of that log ratio on the log of the height over the median height, and the
+error left once that part is taken out): a network that judges distance by apparent size reads
+tall people near and short people far.
 """
 
 from __future__ import annotations
@@ -28,9 +37,11 @@ from tqdm import tqdm
 
 from hdes.data.format import frame_paths, read_depth_m, read_index, read_mask, read_rgb, write_text
 from hdes.deploy.predictor import Predictor, default_model_path
+from hdes.perception.geometry import GroundPlane, height_prior_distance
 
 DISTANCE_BINS_M = (0.0, 2.0, 3.0, 4.0, 6.0, 20.0)
 MIN_PIXELS = 20  # people with fewer valid pixels are skipped
+UPRIGHT = ("stand", "walk", "wave")  # the generator's activities whose box spans the person's height
 
 
 def relative_error(log_ratios: np.ndarray) -> float:
@@ -38,9 +49,37 @@ def relative_error(log_ratios: np.ndarray) -> float:
     return float(np.median(np.abs(np.expm1(log_ratios))))
 
 
+def person_height_m(record, person) -> float | None:
+    """The height (m) of an upright person whose box lies inside the frame, from the box and the
+    camera's mounting; None for other people, or frames without a mounting."""
+    x0, y0, x1, y1 = person.bbox
+    extra = record.extra
+    activity = extra.get("activities", {}).get(str(person.id))
+    if (activity not in UPRIGHT or "camera_height_m" not in extra
+            or x0 <= 0 or y0 <= 0 or x1 >= record.width or y1 >= record.height):
+        return None
+    plane = GroundPlane.from_mounting(extra["camera_height_m"], extra.get("camera_pitch_deg", 0.0))
+    foot_px = ((x0 + x1) / 2, y1 - 0.5)
+    floor_m = plane.depth_at(*foot_px, record.intrinsics)
+    one_metre = height_prior_distance(foot_px, y0 - 0.5, plane, record.intrinsics, height_m=1.0)
+    return floor_m / one_metre if floor_m and one_metre else None
+
+
+def height_share(person: np.ndarray, heights: np.ndarray) -> dict:
+    """How much of the people's (interior) log ratios their heights explain (NaN heights left out)."""
+    known = np.isfinite(heights)
+    log_height = np.log(heights[known] / np.median(heights[known]))
+    slope, _ = np.polyfit(log_height, person[known], 1)
+    return {"people": int(known.sum()), "median_m": float(np.median(heights[known])),
+            "p5_p95_m": [float(v) for v in np.percentile(heights[known], [5, 95])],
+            "median_abs_deviation": relative_error(log_height),
+            "slope": float(slope), "correlation": float(np.corrcoef(log_height, person[known])[0, 1]),
+            "person_error": relative_error(person[known]), "error_without_height_part": relative_error(person[known] - slope * log_height)}
+
+
 def measure(predictor: Predictor, data: Path, frames: int) -> dict:
-    """Per-person (log ratio, background log ratio, true distance m, interior log ratio) over the
-    first `frames` frames, summarised."""
+    """Per-person (log ratio, background log ratio, true distance m, interior log ratio, height m
+    or NaN) over the first `frames` frames, summarised."""
     rows = []
     for record in tqdm(read_index(data)[:frames], unit="frame", desc=data.name):
         paths = frame_paths(data, record.frame)
@@ -53,15 +92,18 @@ def measure(predictor: Predictor, data: Path, frames: int) -> dict:
         if background.sum() < MIN_PIXELS:
             continue
         scene = np.median(np.log(np.maximum(pred_m[background], 1e-3) / true_m[background]))
+        people = {p.id: p for p in record.people or ()}
         for person_id in np.unique(instance[(instance > 0) & (instance != 255)]):
             pixels = valid & (instance == person_id)
             if pixels.sum() >= MIN_PIXELS:
                 true_distance = float(np.median(true_m[pixels]))
                 interior = binary_erosion(pixels, iterations=edge_px)
                 interior = interior if interior.sum() >= MIN_PIXELS else pixels
+                height = person_height_m(record, people[person_id]) if person_id in people else None
                 rows.append((float(np.log(np.median(pred_m[pixels]) / true_distance)), float(scene), true_distance,
-                             float(np.log(np.median(pred_m[interior]) / true_distance))))
-    person, scene, distance, inner = (np.array(column) for column in zip(*rows))
+                             float(np.log(np.median(pred_m[interior]) / true_distance)),
+                             math.nan if height is None else height))
+    person, scene, distance, inner, heights = (np.array(column) for column in zip(*rows))
     by_distance = {}
     for low, high in zip(DISTANCE_BINS_M[:-1], DISTANCE_BINS_M[1:]):
         inside = (distance >= low) & (distance < high)
@@ -72,7 +114,8 @@ def measure(predictor: Predictor, data: Path, frames: int) -> dict:
                 "interior_error": relative_error(inner[inside]), "interior_bias": float(np.median(inner[inside]))}
     return {"people": len(rows), "person_error": relative_error(person), "person_bias": float(np.median(person)),
             "background_error": relative_error(scene), "interior_error": relative_error(inner),
-            "interior_bias": float(np.median(inner)), "by_true_distance": by_distance}
+            "interior_bias": float(np.median(inner)), "by_true_distance": by_distance,
+            "heights": height_share(inner, heights) if np.isfinite(heights).sum() >= 10 else None}
 
 
 def main() -> None:
@@ -89,6 +132,12 @@ def main() -> None:
     print(f"{result['people']} people: person error {result['person_error']:.1%} (bias {result['person_bias']:+.3f} "
           f"log), interior {result['interior_error']:.1%} (bias {result['interior_bias']:+.3f}), "
           f"background error {result['background_error']:.1%}")
+    if result["heights"]:
+        h = result["heights"]
+        print(f"  {h['people']} upright people in view: heights {h['p5_p95_m'][0]:.2f}-{h['p5_p95_m'][1]:.2f} m (p5-p95), "
+              f"median deviation {h['median_abs_deviation']:.1%}; log ratio vs log height: slope {h['slope']:+.2f}, "
+              f"correlation {h['correlation']:+.2f}; their interior error {h['person_error']:.1%}, "
+              f"{h['error_without_height_part']:.1%} without the part their height explains")
     for name, row in result["by_true_distance"].items():
         print(f"  {name}: {row['people']} people, person error {row['person_error']:.1%} "
               f"(bias {row['person_bias']:+.3f}), interior {row['interior_error']:.1%} "
