@@ -89,7 +89,8 @@ def main() -> None:
             run_evaluation(run / "last.pt", data, split=split, json_out=scores)
             results[set_name][name] = json.loads(scores.read_text())
     write_text(args.out, json.dumps({"steps": args.steps, "batch_size": 16, "lr": args.lr, "init": str(args.init),
-                                     "like": str(args.like) if args.like else None, "results": results},
+                                     "like": str(args.like) if args.like else None, "data": base.data,
+                                     "mix_data": list(base.mix_data), "results": results},
                                     indent=2) + "\n")
     for set_name, table in results.items():
         print(format_table(table, title=f"{set_name}: {args.steps} steps from {args.init.name}"))

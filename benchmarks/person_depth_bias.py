@@ -21,7 +21,8 @@ floor distance of its lowest row over the distance at which a 1 m person would s
 network's error in the person's own depth (the interior's log ratio) the height explains (the
 least-squares slope of that log ratio on the log of the height over the median height, and the
 error left once that part is taken out): a network that judges distance by apparent size reads
-tall people near and short people far.
+tall people near and short people far. Also: the correlation of that log ratio with the log of the
+camera's height above the floor (a camera higher than the network guesses makes people read near).
 """
 
 from __future__ import annotations
@@ -102,8 +103,8 @@ def measure(predictor: Predictor, data: Path, frames: int) -> dict:
                 height = person_height_m(record, people[person_id]) if person_id in people else None
                 rows.append((float(np.log(np.median(pred_m[pixels]) / true_distance)), float(scene), true_distance,
                              float(np.log(np.median(pred_m[interior]) / true_distance)),
-                             math.nan if height is None else height))
-    person, scene, distance, inner, heights = (np.array(column) for column in zip(*rows))
+                             math.nan if height is None else height, record.extra.get("camera_height_m", math.nan)))
+    person, scene, distance, inner, heights, camera = (np.array(column) for column in zip(*rows))
     by_distance = {}
     for low, high in zip(DISTANCE_BINS_M[:-1], DISTANCE_BINS_M[1:]):
         inside = (distance >= low) & (distance < high)
@@ -115,7 +116,14 @@ def measure(predictor: Predictor, data: Path, frames: int) -> dict:
     return {"people": len(rows), "person_error": relative_error(person), "person_bias": float(np.median(person)),
             "background_error": relative_error(scene), "interior_error": relative_error(inner),
             "interior_bias": float(np.median(inner)), "by_true_distance": by_distance,
-            "heights": height_share(inner, heights) if np.isfinite(heights).sum() >= 10 else None}
+            "heights": height_share(inner, heights) if np.isfinite(heights).sum() >= 10 else None,
+            "camera_height_correlation": _correlation(np.log(camera), inner)}
+
+
+def _correlation(x: np.ndarray, y: np.ndarray) -> float | None:
+    """Pearson correlation over the finite x (None with fewer than 10)."""
+    known = np.isfinite(x)
+    return float(np.corrcoef(x[known], y[known])[0, 1]) if known.sum() >= 10 else None
 
 
 def main() -> None:
@@ -138,6 +146,8 @@ def main() -> None:
               f"median deviation {h['median_abs_deviation']:.1%}; log ratio vs log height: slope {h['slope']:+.2f}, "
               f"correlation {h['correlation']:+.2f}; their interior error {h['person_error']:.1%}, "
               f"{h['error_without_height_part']:.1%} without the part their height explains")
+    if result["camera_height_correlation"] is not None:
+        print(f"  correlation of the interior log ratio with the log camera height: {result['camera_height_correlation']:+.2f}")
     for name, row in result["by_true_distance"].items():
         print(f"  {name}: {row['people']} people, person error {row['person_error']:.1%} "
               f"(bias {row['person_bias']:+.3f}), interior {row['interior_error']:.1%} "
