@@ -75,7 +75,8 @@ def height_share(person: np.ndarray, heights: np.ndarray) -> dict:
             "p5_p95_m": [float(v) for v in np.percentile(heights[known], [5, 95])],
             "median_abs_deviation": relative_error(log_height),
             "slope": float(slope), "correlation": float(np.corrcoef(log_height, person[known])[0, 1]),
-            "person_error": relative_error(person[known]), "error_without_height_part": relative_error(person[known] - slope * log_height)}
+            "person_error": relative_error(person[known]),
+            "error_without_height_part": relative_error(person[known] - slope * log_height)}
 
 
 def measure(predictor: Predictor, data: Path, frames: int) -> dict:

@@ -108,8 +108,8 @@ def load_weights(model: nn.Module, checkpoint: dict, name: str, options: dict, *
     """Load the checkpoint's model weights into `model` (built as name(**options)), or explain the mismatch.
 
     grow: the checkpoint may lack the model's `grown_modules` (layers an option adds), which then
-    keep their initial weights, and a model with a `widened_state` may be wider (its `channels`
-    option) than the checkpoint's; every other tensor must still fit."""
+    keep their initial weights, and a model with a `widened_state` may grow the checkpoint's
+    tensors (HDES-Net: a wider decoder); every other tensor must still fit."""
     saved_name, saved_options = model_spec(checkpoint)
     path = checkpoint.get("path", "checkpoint")
     if saved_name != name:
@@ -118,10 +118,9 @@ def load_weights(model: nn.Module, checkpoint: dict, name: str, options: dict, *
     grown = tuple(f"{module}." for module in getattr(model, "grown_modules", ()))
     if grow and grown:
         state = {**{k: v for k, v in model.state_dict().items() if k.startswith(grown) and k not in state}, **state}
-    saved_width = saved_options.get("channels", registry_options(name).get("channels"))
-    if grow and hasattr(model, "widened_state") and saved_width != options.get("channels", saved_width):
+    if grow and hasattr(model, "widened_state"):
         try:
-            state = model.widened_state(state, saved_width)
+            state = model.widened_state(state, {**registry_options(name), **saved_options})
         except ValueError as error:
             raise CheckpointError(f"{path}: {error}") from None
     try:

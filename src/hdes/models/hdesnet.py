@@ -72,15 +72,16 @@ class HDESNet(DepthSegNet):
             nn.init.zeros_(self.refine_seg[-1].bias)
         self.refine = refine
 
-    def widened_state(self, state: dict[str, torch.Tensor], channels: int) -> dict[str, torch.Tensor]:
-        """Weights of a `channels`-wide decoder grown to this model's width, computing the same function.
+    def widened_state(self, state: dict[str, torch.Tensor], saved_options: dict) -> dict[str, torch.Tensor]:
+        """Weights of a decoder `saved_options["channels"]` wide (the options they were trained with,
+        defaults filled in) grown to this model's width, computing the same function.
 
-        Every tensor dimension made of k blocks of `channels` (ASPP branches, the decoder) plus a fixed
+        Every tensor dimension made of k blocks of the old width (ASPP branches, the decoder) plus a fixed
         tail (the backbone's low features) keeps its old entries in their blocks; the new channels keep
         this model's initial weights for what they compute, and zero weights where old channels would
         read them (Net2WiderNet with zero outgoing weights), so they start silent and learn.
         """
-        grown, width = self.state_dict(), self.channels
+        grown, width, channels = self.state_dict(), self.channels, saved_options["channels"]
         if channels == width:
             return state
         if channels > width:
@@ -92,8 +93,6 @@ class HDESNet(DepthSegNet):
             if new is None or new.shape == old.shape:
                 widened[name] = old
                 continue
-            if new.dim() != old.dim():
-                raise ValueError(f"{name}: {tuple(old.shape)} cannot grow to {tuple(new.shape)}")
             index = [_grown_positions(o, n, channels, width) for o, n in zip(old.shape, new.shape)]
             out = new.clone()
             if out.dim() == 4 and out.shape[1] != old.shape[1]:  # a convolution reading the new channels
