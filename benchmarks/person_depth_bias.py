@@ -23,6 +23,14 @@ least-squares slope of that log ratio on the log of the height over the median h
 error left once that part is taken out): a network that judges distance by apparent size reads
 tall people near and short people far. Also: the correlation of that log ratio with the log of the
 camera's height above the floor (a camera higher than the network guesses makes people read near).
+
+Scene scale against the person's own error: the person error left once each frame's prediction is
+rescaled so that its background (or its floor: the background pixels the true floor plane of the
+record's mounting explains to 1 %) reads right on median. If people were wrong because the network
+misjudged the whole scene's scale, these errors would be small; then telling the network the scale
+(e.g. the camera's mounting) would fix them. And the floor at the feet: for people whose lowest
+row is inside the frame, the floor's log ratio in a band just below their feet, beside their own;
+a network that stands people on its own floor reads both alike.
 """
 
 from __future__ import annotations
@@ -41,7 +49,9 @@ from hdes.deploy.predictor import Predictor, default_model_path
 from hdes.perception.geometry import GroundPlane, height_prior_distance
 
 DISTANCE_BINS_M = (0.0, 2.0, 3.0, 4.0, 6.0, 20.0)
-MIN_PIXELS = 20  # people with fewer valid pixels are skipped
+MIN_PIXELS = 20  # people (and floors) with fewer valid pixels are skipped
+FEET_BAND_PX = (2, 6)  # rows below a person's lowest row where the floor at its feet is read (frame pixels)
+FLOOR_TOLERANCE = 0.01  # background pixels whose true depth the true floor plane explains to this are floor
 UPRIGHT = ("stand", "walk", "wave")  # the generator's activities whose box spans the person's height
 
 
@@ -64,6 +74,30 @@ def person_height_m(record, person) -> float | None:
     floor_m = plane.depth_at(*foot_px, record.intrinsics)
     one_metre = height_prior_distance(foot_px, y0 - 0.5, plane, record.intrinsics, height_m=1.0)
     return floor_m / one_metre if floor_m and one_metre else None
+
+
+def floor_pixels(record, true_m: np.ndarray, background: np.ndarray) -> np.ndarray | None:
+    """(H, W) bool: background pixels on the record's true floor plane; None without a mounting."""
+    extra = record.extra
+    if "camera_height_m" not in extra:
+        return None
+    plane = GroundPlane.from_mounting(extra["camera_height_m"], extra.get("camera_pitch_deg", 0.0))
+    floor_m = plane.depth_map(record.intrinsics, true_m.shape)
+    return background & (floor_m > 0) & (np.abs(true_m - floor_m) < FLOOR_TOLERANCE * floor_m)
+
+
+def feet_floor_log_ratio(pixels: np.ndarray, floor: np.ndarray, log_ratio: np.ndarray) -> float:
+    """Median log ratio of the floor in the band below a person's lowest row, within its lowest
+    columns; NaN when the person reaches the bottom border or too little floor is there."""
+    rows, columns = np.nonzero(pixels)
+    bottom = rows.max()
+    feet = columns[rows >= bottom - 2]
+    band = np.zeros_like(floor)
+    band[bottom + FEET_BAND_PX[0]:bottom + FEET_BAND_PX[1], feet.min():feet.max() + 1] = True
+    band &= floor
+    if bottom >= pixels.shape[0] - FEET_BAND_PX[1] or band.sum() < 3:
+        return math.nan
+    return float(np.median(log_ratio[band]))
 
 
 def height_share(person: np.ndarray, heights: np.ndarray) -> dict:
@@ -93,7 +127,11 @@ def measure(predictor: Predictor, data: Path, frames: int) -> dict:
         background = valid & (instance == 0)
         if background.sum() < MIN_PIXELS:
             continue
-        scene = np.median(np.log(np.maximum(pred_m[background], 1e-3) / true_m[background]))
+        log_ratio = np.log(np.maximum(pred_m, 1e-3) / np.maximum(true_m, 1e-3))
+        scene = np.median(log_ratio[background])
+        floor = floor_pixels(record, true_m, background)
+        floor = floor if floor is not None and floor.sum() >= MIN_PIXELS else None
+        floor_scene = math.nan if floor is None else float(np.median(log_ratio[floor]))
         people = {p.id: p for p in record.people or ()}
         for person_id in np.unique(instance[(instance > 0) & (instance != 255)]):
             pixels = valid & (instance == person_id)
@@ -102,10 +140,12 @@ def measure(predictor: Predictor, data: Path, frames: int) -> dict:
                 interior = binary_erosion(pixels, iterations=edge_px)
                 interior = interior if interior.sum() >= MIN_PIXELS else pixels
                 height = person_height_m(record, people[person_id]) if person_id in people else None
+                feet = math.nan if floor is None else feet_floor_log_ratio(pixels, floor, log_ratio)
                 rows.append((float(np.log(np.median(pred_m[pixels]) / true_distance)), float(scene), true_distance,
                              float(np.log(np.median(pred_m[interior]) / true_distance)),
-                             math.nan if height is None else height, record.extra.get("camera_height_m", math.nan)))
-    person, scene, distance, inner, heights, camera = (np.array(column) for column in zip(*rows))
+                             math.nan if height is None else height, record.extra.get("camera_height_m", math.nan),
+                             floor_scene, feet))
+    person, scene, distance, inner, heights, camera, floor_scene, feet = (np.array(column) for column in zip(*rows))
     by_distance = {}
     for low, high in zip(DISTANCE_BINS_M[:-1], DISTANCE_BINS_M[1:]):
         inside = (distance >= low) & (distance < high)
@@ -118,7 +158,23 @@ def measure(predictor: Predictor, data: Path, frames: int) -> dict:
             "background_error": relative_error(scene), "interior_error": relative_error(inner),
             "interior_bias": float(np.median(inner)), "by_true_distance": by_distance,
             "heights": height_share(inner, heights) if np.isfinite(heights).sum() >= 10 else None,
-            "camera_height_correlation": _correlation(np.log(camera), inner)}
+            "camera_height_correlation": _correlation(np.log(camera), inner),
+            "scene_scale": scene_scale(person, scene, floor_scene, feet)}
+
+
+def scene_scale(person: np.ndarray, scene: np.ndarray, floor_scene: np.ndarray, feet: np.ndarray) -> dict:
+    """The person error once each frame's scale is set right by its background or its floor, and the
+    floor's bias at the feet of the people who have one beside theirs."""
+    on_floor, standing = np.isfinite(floor_scene), np.isfinite(feet)
+    return {"person_error_background_rescaled": relative_error(person - scene),
+            "people_with_floor": int(on_floor.sum()),
+            "person_error_with_floor": relative_error(person[on_floor]),
+            "person_error_floor_rescaled": relative_error(person[on_floor] - floor_scene[on_floor]),
+            "floor_error": relative_error(floor_scene[on_floor]),
+            "people_with_floor_at_feet": int(standing.sum()),
+            "person_bias_with_floor_at_feet": float(np.median(person[standing])),
+            "floor_at_feet_bias": float(np.median(feet[standing])),
+            "floor_at_feet_error": relative_error(feet[standing])}
 
 
 def _correlation(x: np.ndarray, y: np.ndarray) -> float | None:
@@ -149,6 +205,13 @@ def main() -> None:
               f"{h['error_without_height_part']:.1%} without the part their height explains")
     if result["camera_height_correlation"] is not None:
         print(f"  correlation of the interior log ratio with the log camera height: {result['camera_height_correlation']:+.2f}")
+    scale = result["scene_scale"]
+    print(f"  rescaled per frame: person error {scale['person_error_background_rescaled']:.1%} by the background; "
+          f"{scale['person_error_with_floor']:.1%} -> {scale['person_error_floor_rescaled']:.1%} by the floor "
+          f"({scale['people_with_floor']} people; the floor's own error {scale['floor_error']:.1%})")
+    print(f"  {scale['people_with_floor_at_feet']} people with floor at their feet: person bias "
+          f"{scale['person_bias_with_floor_at_feet']:+.3f} log, the floor there {scale['floor_at_feet_bias']:+.3f} "
+          f"(error {scale['floor_at_feet_error']:.1%})")
     for name, row in result["by_true_distance"].items():
         print(f"  {name}: {row['people']} people, person error {row['person_error']:.1%} "
               f"(bias {row['person_bias']:+.3f}), interior {row['interior_error']:.1%} "

@@ -125,53 +125,69 @@ def test_predictor_opens_exports_by_their_suffix(exported, frames):
         assert np.isfinite(predictor.predict(frames[0]).depth_m).all()
 
 
-def test_export_cli_writes_a_model_that_matches_torch(tmp_path, capsys, frames):
-    from hdes.deploy.predictor import default_model_path
+@pytest.fixture(scope="module")
+def calibrated_export(tmp_path_factory):
+    """The shipped weights with a fusion calibration written into them, and `hdes export` of them to ONNX
+    at 64x80: (weights, the fusion Perception used before, calibration dict, the export, what it printed)."""
+    import contextlib
+    import io
 
-    out = tmp_path / "shipped.onnx"
-    assert main(["export", "--ckpt", str(default_model_path()), "--format", "onnx", "--size", "64x80",
-                 "--out", str(out)]) == 0
-    assert f"{out}: onnx fp32" in capsys.readouterr().out
-    assert [p.name for p in tmp_path.iterdir()] == ["shipped.onnx"]  # no temp files left behind
+    from hdes.deploy.predictor import default_model_path
+    from hdes.engine.checkpoint import load_checkpoint, save_weights, write_fusion_calibration
+    from hdes.perception.geometry import FusionCalibration
+    from hdes.perception.perceive import Perception
+
+    root = tmp_path_factory.mktemp("calibrated")
+    weights = root / "w.safetensors"
+    save_weights(weights, {**load_checkpoint(default_model_path()), "fusion": None})
+    uncalibrated = Perception(Predictor(weights)).fusion
+    calibration = FusionCalibration({"network": 0.09, "ground_plane": 0.06, "height_prior": 0.15},
+                                    {"network": 0.02, "ground_plane": 0.06}, "a test").to_dict()
+    write_fusion_calibration(weights, calibration)
+    out = root / "export" / "w.onnx"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(["export", "--ckpt", str(weights), "--format", "onnx", "--size", "64x80", "--out", str(out)]) == 0
+    return weights, uncalibrated, calibration, out, printed.getvalue()
+
+
+def test_export_cli_writes_a_model_that_matches_torch(calibrated_export, frames):
+    weights, _, _, out, printed = calibrated_export
+    assert f"{out}: onnx fp32" in printed
+    assert [p.name for p in out.parent.iterdir()] == ["w.onnx"]  # no temp files left behind
     exported = Predictor(out).predict(frames[0])
-    reference = Predictor(default_model_path(), input_hw=(64, 80)).predict(frames[0])
+    reference = Predictor(weights, input_hw=(64, 80)).predict(frames[0])
     assert exported.depth_m.shape == reference.depth_m.shape
     assert np.median(np.abs(exported.depth_m - reference.depth_m)) < 0.01
 
 
-def test_a_fusion_calibration_travels_with_the_weights_into_exports(tmp_path, capsys):
+def test_a_fusion_calibration_travels_with_the_weights_into_exports(calibrated_export):
     from safetensors import safe_open
 
-    from hdes.deploy.predictor import default_model_path
-    from hdes.engine.checkpoint import load_checkpoint, save_weights, write_fusion_calibration
+    from hdes.engine.checkpoint import write_fusion_calibration
     from hdes.perception.geometry import DEFAULT_FUSION, FusionCalibration
     from hdes.perception.perceive import Perception
 
-    weights = tmp_path / "w.safetensors"
-    save_weights(weights, {**load_checkpoint(default_model_path()), "fusion": None})
-    assert Perception(Predictor(weights)).fusion == DEFAULT_FUSION  # uncalibrated weights: the default
-    calibration = FusionCalibration({"network": 0.09, "ground_plane": 0.06, "height_prior": 0.15},
-                                    {"network": 0.02, "ground_plane": 0.06}, "a test").to_dict()
-    write_fusion_calibration(weights, calibration)
+    weights, uncalibrated, calibration, out, _ = calibrated_export
+    assert uncalibrated == DEFAULT_FUSION  # weights saved without a calibration: the default
     with safe_open(str(weights), framework="pt") as f:
         assert f.get_tensor(next(iter(f.keys()))).dtype == torch.float16  # the tensors stay as stored
     assert Predictor(weights).info.fusion == calibration
     assert Perception(Predictor(weights)).fusion == FusionCalibration.from_dict(calibration)
-    out = tmp_path / "w.onnx"
-    assert main(["export", "--ckpt", str(weights), "--format", "onnx", "--size", "64x80", "--out", str(out)]) == 0
     assert Predictor(out).info.fusion == calibration
     with pytest.raises(Exception, match="stored in .safetensors weights"):
         write_fusion_calibration(out, calibration)
 
 
-def test_int8_export_keeps_every_metadata_key(model, exported, frames, tmp_path):
+def test_int8_export_keeps_every_metadata_key(exported, frames, tmp_path):
     import onnx
     from PIL import Image
 
+    from hdes.deploy.export import quantize_int8
+
     for i, frame in enumerate(frames):
         Image.fromarray(frame).save(tmp_path / f"{i}.png")
-    int8 = export(model, model_info(model, "hdesnet", {"width_mult": 0.5}, SIZE), "onnx", tmp_path / "q.onnx",
-                  precision="int8", calib=tmp_path)
+    int8 = quantize_int8(exported["onnx"], tmp_path / "q.onnx", tmp_path)  # export's INT8 step
     meta = {key: {p.key: p.value for p in onnx.load(str(path)).metadata_props} for key, path in
             (("fp32", exported["onnx"]), ("int8", int8))}
     assert set(meta["int8"]) == set(meta["fp32"]) and meta["int8"]["precision"] == "int8"
@@ -207,20 +223,28 @@ REDUCED_PRECISION_BOUNDS = {"openvino-bf16": (0.998, 0.995), "onnxruntime-int8":
                             "openvino-int8": (0.99, 0.99)}
 
 
-@pytest.mark.parametrize("spec", list(REDUCED_PRECISION_BOUNDS))
-def test_reduced_precision_agreement_on_the_shipped_model(shipped_frames, spec):
+@pytest.fixture(scope="module")
+def shipped_onnx(shipped_frames):
+    """The shipped weights exported once to fp32 ONNX at their training size, for every reduced precision."""
     from hdes.deploy.predictor import default_model_path
     from hdes.engine.checkpoint import model_from_checkpoint
 
-    root, frames = shipped_frames
     model, checkpoint = model_from_checkpoint(default_model_path())
     size = tuple(checkpoint["config"]["resize"])
     info = model_info(model, "hdesnet", checkpoint["config"]["model_options"], size)
-    backend, precision = {"openvino-bf16": ("openvino", "bf16"), "onnxruntime-int8": ("onnxruntime", "int8"),
-                          "openvino-int8": ("openvino", "int8")}[spec]
-    path = export(model, info, "onnx" if backend == "onnxruntime" else "openvino",
-                  root / f"m-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}", precision=precision,
-                  calib=root / "data")
+    return export(model, info, "onnx", shipped_frames[0] / "shipped.onnx")
+
+
+@pytest.mark.parametrize("spec", list(REDUCED_PRECISION_BOUNDS))
+def test_reduced_precision_agreement_on_the_shipped_model(shipped_frames, shipped_onnx, spec):
+    """The steps of `export` from its fp32 ONNX on: INT8 quantisation, then OpenVINO conversion."""
+    from hdes.deploy.export import export_openvino, quantize_int8
+    from hdes.deploy.predictor import default_model_path
+
+    root, frames = shipped_frames
+    backend, precision = spec.split("-")
+    onnx = quantize_int8(shipped_onnx, root / f"{spec}.onnx", root / "data") if precision == "int8" else shipped_onnx
+    path = onnx if backend == "onnxruntime" else export_openvino(onnx, root / f"{spec}.xml", precision)
     reference = Predictor(default_model_path()).predict(frames)
     depth_agreement, mask_agreement = _agreement(reference, Predictor(path, backend=backend).predict(frames))
     min_depth, min_mask = REDUCED_PRECISION_BOUNDS[spec]

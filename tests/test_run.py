@@ -114,8 +114,12 @@ def test_ground_plane_distance_is_exact_on_clean_depth(synthetic_frames):
         for plane_ in (plane, known):
             predicted = np.array([plane_.depth_at(x, y, k) for x, y in zip(u[::97], v[::97])])
             assert np.abs(predicted / depth[v[::97], u[::97]] - 1).max() < 0.005
+            floor_map = plane_.depth_map(k, depth.shape)  # every pixel at once, 0 above the horizon
+            np.testing.assert_allclose(floor_map[v[::97], u[::97]], predicted, rtol=1e-5)
     level = GroundPlane.from_mounting(1.0, 0.0)
     assert level.depth_at(k.cx, k.cy + k.fy / 4, k) == pytest.approx(4.0)  # 1 m down at 1/4 slope
+    level_map = level.depth_map(k, (record.height, record.width))
+    assert np.all(level_map[: int(k.cy) + 1] == 0) and level_map[-1].min() > 0  # nothing at or above the horizon
     with pytest.raises(ValueError, match="camera-height"):
         GroundPlane.from_mounting(-1.0, 10.0)
 

@@ -18,6 +18,7 @@ from ..data.format import Intrinsics
 PERSON_HEIGHT_M = 1.70
 
 DISTANCE_SOURCES = ("network", "ground_plane", "height_prior")
+HORIZON_MARGIN = 0.02  # rays flatter than this (normal . ray) are taken as not meeting the floor
 
 
 @dataclass(frozen=True)
@@ -98,8 +99,20 @@ class GroundPlane:
 
     def depth_at(self, u: float, v: float, k: Intrinsics) -> float | None:
         """Camera z (m) of the floor seen at pixel (u, v); None at or above the horizon."""
-        along = self.normal[0] * (u - k.cx) / k.fx + self.normal[1] * (v - k.cy) / k.fy + self.normal[2]
-        return self.height_m / along if along > 0.02 else None
+        along = self._along(u, v, k)
+        return self.height_m / along if along > HORIZON_MARGIN else None
+
+    def depth_map(self, k: Intrinsics, hw: tuple[int, int]) -> np.ndarray:
+        """(h, w) float32 camera z (m) of the floor at every pixel of an image with intrinsics k; 0 at or
+        above the horizon."""
+        v, u = np.mgrid[0:hw[0], 0:hw[1]].astype(np.float32)
+        along = self._along(u, v, k)
+        return np.where(along > HORIZON_MARGIN, self.height_m / np.maximum(along, HORIZON_MARGIN), 0.0
+                        ).astype(np.float32)
+
+    def _along(self, u, v, k: Intrinsics):
+        """normal . ray of pixel (u, v) (scalars or arrays): how steeply its ray meets the floor."""
+        return self.normal[0] * (u - k.cx) / k.fx + self.normal[1] * (v - k.cy) / k.fy + self.normal[2]
 
     def to_dict(self) -> dict:
         return {"height_m": round(self.height_m, 4), "pitch_deg": round(self.pitch_deg, 2), "source": self.source}
