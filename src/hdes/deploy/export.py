@@ -72,15 +72,21 @@ class _FrameReader:
         return next(self.batches, None)
 
 
+def calibration_frames(calib: Path, info: ModelInfo, frames: int) -> _FrameReader:
+    """The INT8 calibration frames of --calib for a model of `info`; ValueError or FileNotFoundError naming
+    what is wrong (a model of dynamic size, a folder with no readable frames)."""
+    if info.input_hw is None:
+        raise ValueError("INT8 calibration needs a fixed input size: export with --size HxW")
+    return _FrameReader(calib, info.input_hw, "image", frames)
+
+
 def quantize_int8(onnx_path: Path, out: Path, calib: Path, frames: int = 64) -> Path:
     """Static post-training INT8 (QDQ, per-channel weights) calibrated on real frames."""
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
     info = read_onnx_info(onnx_path)
-    if info.input_hw is None:
-        raise ValueError("INT8 calibration needs a fixed input size: export with --size HxW")
-    reader = _FrameReader(calib, info.input_hw, "image", frames)
+    reader = calibration_frames(calib, info, frames)
     with tempfile.TemporaryDirectory() as work, atomic_path(out, out.suffix) as tmp:
         prepared = Path(work) / "prepared.onnx"
         quant_pre_process(str(onnx_path), str(prepared), skip_symbolic_shape=True)
@@ -149,6 +155,8 @@ def export(model: nn.Module, info: ModelInfo, fmt: str, out: Path, *, precision:
     if out.suffix.lower() != suffix:
         raise ValueError(f"--out {out}: {fmt} exports are {suffix} files (hdes opens a model by its suffix); "
                          f"name it {out.with_suffix(suffix).name}")
+    if precision == "int8":
+        calibration_frames(calib, info, calib_frames)  # a bad --calib fails now, not after the export's minute
     with tempfile.TemporaryDirectory() as tmp:
         onnx_path = export_onnx(model, info, out if fmt == "onnx" and precision == "fp32" else Path(tmp) / "m.onnx")
         if precision == "int8":
