@@ -1,22 +1,36 @@
 #!/bin/bash
-# Renders the training sets of the shipped weights (docs/TRAINING.md) and installs the real photos, so
-# that a training stage can start; scripts/train_shipped_weights.sh calls it first. Every set is
+# Renders the training sets of a training stage (docs/TRAINING.md) and installs the real photos, so
+# that the stage can start; scripts/train_shipped_weights.sh calls it first. Every set is
 # deterministic from its seed, and a rerun renders only the frames that are missing (about 5 frames/s
-# with 2 workers on a 2-core machine: about 2 hours for all of them on a fresh machine).
-#   bash scripts/render_training_data.sh
+# with 2 workers on a 2-core machine with nothing else running).
+#   bash scripts/render_training_data.sh [stage8|stage9|stage11|all]     (default: all)
+# stage8: the shipped weights' sets (about 45 000 frames, 2.5 hours on a fresh machine); stage9: stage 8's
+# plus two (57 000); stage11: the sets of one scene per frame plus the three smallest older sets
+# (41 000, of which v11's 28 000 render in about 1.5 hours).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-$HDES data synth --out $RUNS/data/v3-cad60 --preset cad60 --frames 3000 --workers 2 --seed 300
-$HDES data synth --out $RUNS/data/v3-epfl --preset epfl --frames 1000 --width 256 --height 212 --workers 2 --seed 301
-$HDES data synth --out $RUNS/data/v2-train --preset cad60 --frames 8824 --width 160 --height 120 \
-  --workers 2 --randomize --sequence-length 4 --seed 200
-$HDES data synth --out $RUNS/data/v5-cad60 --preset cad60 --frames 12000 --workers 2 --seed 302
-$HDES data synth --out $RUNS/data/v5-epfl --preset epfl --frames 4000 --width 256 --height 212 --workers 2 --seed 303
-$HDES data synth --out $RUNS/data/v6-robot --preset robot --frames 4000 --width 320 --height 240 --workers 2 --seed 304
-$HDES data synth --out $RUNS/data/v7-cad60 --preset cad60 --frames 12000 --workers 2 --seed 305
-# stage 9's new sets (sitting 8): more EPFL-like scenes (1-5 people, the weakest test set) and robot-camera scenes
-$HDES data synth --out $RUNS/data/v9-epfl --preset epfl --frames 8000 --width 256 --height 212 --workers 2 --seed 306
-$HDES data synth --out $RUNS/data/v9-robot --preset robot --frames 4000 --width 320 --height 240 --workers 2 --seed 307
+WHICH=${1:-all}
+case $WHICH in stage8|stage9|stage11|all) ;; *) echo "usage: $0 [stage8|stage9|stage11|all]" >&2; exit 2;; esac
+synth() { $HDES data synth --workers 2 "$@"; }
+# in every stage (stage 3 on): 20-frame sequences of CAD-60-like and EPFL-like scenes, 4-frame randomised ones
+synth --out $RUNS/data/v3-cad60 --preset cad60 --frames 3000 --seed 300
+synth --out $RUNS/data/v3-epfl --preset epfl --frames 1000 --width 256 --height 212 --seed 301
+synth --out $RUNS/data/v2-train --preset cad60 --frames 8824 --width 160 --height 120 --randomize --sequence-length 4 --seed 200
+if [ "$WHICH" != stage11 ]; then  # stages 5-10
+  synth --out $RUNS/data/v5-cad60 --preset cad60 --frames 12000 --seed 302
+  synth --out $RUNS/data/v5-epfl --preset epfl --frames 4000 --width 256 --height 212 --seed 303
+  synth --out $RUNS/data/v6-robot --preset robot --frames 4000 --width 320 --height 240 --seed 304
+  synth --out $RUNS/data/v7-cad60 --preset cad60 --frames 12000 --seed 305
+fi
+if [ "$WHICH" = stage9 ] || [ "$WHICH" = all ]; then  # stage 9's new sets (sitting 8): EPFL-like and robot-camera scenes
+  synth --out $RUNS/data/v9-epfl --preset epfl --frames 8000 --width 256 --height 212 --seed 306
+  synth --out $RUNS/data/v9-robot --preset robot --frames 4000 --width 320 --height 240 --seed 307
+fi
+if [ "$WHICH" = stage11 ] || [ "$WHICH" = all ]; then  # stage 11's (sitting 11): one scene per frame, as the test sets
+  synth --out $RUNS/data/v11-cad60-scenes --preset cad60 --frames 16000 --seed 310 --sequence-length 1
+  synth --out $RUNS/data/v11-epfl-scenes --preset epfl --frames 8000 --width 256 --height 212 --seed 311 --sequence-length 1
+  synth --out $RUNS/data/v11-robot-scenes --preset robot --frames 4000 --width 320 --height 240 --seed 312 --sequence-length 1
+fi
 bash scripts/install_real_photos.sh

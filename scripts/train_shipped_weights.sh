@@ -20,26 +20,32 @@
 # from stage 7 chose it: docs/loss_ablation_stage7.json), 1 epoch at peak lr 2e-4; it was shipped.
 # Stage 9 continued stage 8 with its recipe on stage 8's data plus 8000 EPFL-like and 4000
 # robot-camera frames (v9 sets: about 52 600 training frames), 1 epoch at peak lr 2e-4; not shipped.
-# Stage 10 (this script) continues stage 9 on the same data with the person distance loss x6.
-# At the end: bash scripts/check_stage.sh runs/v10-hdesnet stage10 last (release checks), then commit.
+# Stage 10 continued stage 9 on the same data with the person distance loss x6; not shipped.
+# Stage 11 (this script, defined in sitting 11) starts again from stage 8 (the shipped weights' fp32) with
+# stage 8's recipe, on many more scenes: sets of one scene per frame (v11: 28 000 frames, 28 000 scenes,
+# where stage 9's 51 000 frames held about 4600) plus the three smallest older sets, 1 epoch.
+# At the end: bash scripts/check_stage.sh runs/v11-hdesnet stage11 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v10-hdesnet}
-# where the stage starts: the latest fp32 weights committed by the last sitting, else the v1 weights
-INIT=${INIT:-checkpoints/hdesnet_latest_fp32.safetensors}
-[ -f "$INIT" ] || INIT=src/hdes/weights/hdesnet_cad60.safetensors
+RUN=${RUN:-$RUNS/v11-hdesnet}
+# where the stage starts: stage 8's fp32 weights, committed in 52cdec7 (checkpoints/ now holds stage 10's)
+INIT=${INIT:-$RUNS/stage8_fp32.safetensors}
+if [ ! -f "$INIT" ]; then
+  mkdir -p "$(dirname "$INIT")"
+  git show 52cdec7:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+fi
 
-HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh   # every set, deterministic from its seed; only missing frames render
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage11   # deterministic from the seeds; only missing frames render
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
-    $RUNS/data/v5-cad60 $RUNS/data/v5-epfl $RUNS/data/v6-robot $RUNS/data/v7-cad60 $RUNS/data/v9-epfl $RUNS/data/v9-robot \
+    $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
-    --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 6 \
+    --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 \
     --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --seed 0
