@@ -156,7 +156,7 @@ def export(model: nn.Module, info: ModelInfo, fmt: str, out: Path, *, precision:
         raise ValueError(f"--out {out}: {fmt} exports are {suffix} files (hdes opens a model by its suffix); "
                          f"name it {out.with_suffix(suffix).name}")
     if precision == "int8":
-        calibration_frames(calib, info, calib_frames)  # a bad --calib fails now, not after the export's minute
+        calibration_frames(calib, info, calib_frames)  # a bad --calib fails now, not after the export
     with tempfile.TemporaryDirectory() as tmp:
         onnx_path = export_onnx(model, info, out if fmt == "onnx" and precision == "fp32" else Path(tmp) / "m.onnx")
         if precision == "int8":
