@@ -60,16 +60,22 @@ def relative_error(log_ratios: np.ndarray) -> float:
     return float(np.median(np.abs(np.expm1(log_ratios))))
 
 
+def true_floor(record) -> GroundPlane | None:
+    """The floor of a synthetic frame, from the camera's mounting in its record; None without one."""
+    extra = record.extra
+    if "camera_height_m" not in extra:
+        return None
+    return GroundPlane.from_mounting(extra["camera_height_m"], extra.get("camera_pitch_deg", 0.0))
+
+
 def person_height_m(record, person) -> float | None:
     """The height (m) of an upright person whose box lies inside the frame, from the box and the
     camera's mounting; None for other people, or frames without a mounting."""
     x0, y0, x1, y1 = person.bbox
-    extra = record.extra
-    activity = extra.get("activities", {}).get(str(person.id))
-    if (activity not in UPRIGHT or "camera_height_m" not in extra
-            or x0 <= 0 or y0 <= 0 or x1 >= record.width or y1 >= record.height):
+    activity = record.extra.get("activities", {}).get(str(person.id))
+    plane = true_floor(record)
+    if activity not in UPRIGHT or plane is None or x0 <= 0 or y0 <= 0 or x1 >= record.width or y1 >= record.height:
         return None
-    plane = GroundPlane.from_mounting(extra["camera_height_m"], extra.get("camera_pitch_deg", 0.0))
     foot_px = ((x0 + x1) / 2, y1 - 0.5)
     floor_m = plane.depth_at(*foot_px, record.intrinsics)
     one_metre = height_prior_distance(foot_px, y0 - 0.5, plane, record.intrinsics, height_m=1.0)
@@ -78,10 +84,9 @@ def person_height_m(record, person) -> float | None:
 
 def floor_pixels(record, true_m: np.ndarray, background: np.ndarray) -> np.ndarray | None:
     """(H, W) bool: background pixels on the record's true floor plane; None without a mounting."""
-    extra = record.extra
-    if "camera_height_m" not in extra:
+    plane = true_floor(record)
+    if plane is None:
         return None
-    plane = GroundPlane.from_mounting(extra["camera_height_m"], extra.get("camera_pitch_deg", 0.0))
     floor_m = plane.depth_map(record.intrinsics, true_m.shape)
     return background & (floor_m > 0) & (np.abs(true_m - floor_m) < FLOOR_TOLERANCE * floor_m)
 

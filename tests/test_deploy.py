@@ -183,11 +183,13 @@ def test_int8_export_keeps_every_metadata_key(exported, frames, tmp_path):
     import onnx
     from PIL import Image
 
-    from hdes.deploy.export import quantize_int8
+    from hdes.deploy.backends import read_onnx_info
+    from hdes.deploy.export import calibration_frames, quantize_int8
 
     for i, frame in enumerate(frames):
         Image.fromarray(frame).save(tmp_path / f"{i}.png")
-    int8 = quantize_int8(exported["onnx"], tmp_path / "q.onnx", tmp_path)  # export's INT8 step
+    reader = calibration_frames(tmp_path, read_onnx_info(exported["onnx"]), 64)
+    int8 = quantize_int8(exported["onnx"], tmp_path / "q.onnx", reader)  # export's INT8 step
     meta = {key: {p.key: p.value for p in onnx.load(str(path)).metadata_props} for key, path in
             (("fp32", exported["onnx"]), ("int8", int8))}
     assert set(meta["int8"]) == set(meta["fp32"]) and meta["int8"]["precision"] == "int8"
@@ -238,12 +240,16 @@ def shipped_onnx(shipped_frames):
 @pytest.mark.parametrize("spec", list(REDUCED_PRECISION_BOUNDS))
 def test_reduced_precision_agreement_on_the_shipped_model(shipped_frames, shipped_onnx, spec):
     """The steps of `export` from its fp32 ONNX on: INT8 quantisation, then OpenVINO conversion."""
-    from hdes.deploy.export import export_openvino, quantize_int8
+    from hdes.deploy.backends import read_onnx_info
+    from hdes.deploy.export import calibration_frames, export_openvino, quantize_int8
     from hdes.deploy.predictor import default_model_path
 
     root, frames = shipped_frames
     backend, precision = spec.split("-")
-    onnx = quantize_int8(shipped_onnx, root / f"{spec}.onnx", root / "data") if precision == "int8" else shipped_onnx
+    onnx = shipped_onnx
+    if precision == "int8":
+        onnx = quantize_int8(shipped_onnx, root / f"{spec}.onnx",
+                             calibration_frames(root / "data", read_onnx_info(shipped_onnx), 64))
     path = onnx if backend == "onnxruntime" else export_openvino(onnx, root / f"{spec}.xml", precision)
     reference = Predictor(default_model_path()).predict(frames)
     depth_agreement, mask_agreement = _agreement(reference, Predictor(path, backend=backend).predict(frames))

@@ -80,13 +80,12 @@ def calibration_frames(calib: Path, info: ModelInfo, frames: int) -> _FrameReade
     return _FrameReader(calib, info.input_hw, "image", frames)
 
 
-def quantize_int8(onnx_path: Path, out: Path, calib: Path, frames: int = 64) -> Path:
-    """Static post-training INT8 (QDQ, per-channel weights) calibrated on real frames."""
+def quantize_int8(onnx_path: Path, out: Path, reader: _FrameReader) -> Path:
+    """Static post-training INT8 (QDQ, per-channel weights) calibrated on real frames (`calibration_frames`)."""
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
     info = read_onnx_info(onnx_path)
-    reader = calibration_frames(calib, info, frames)
     with tempfile.TemporaryDirectory() as work, atomic_path(out, out.suffix) as tmp:
         prepared = Path(work) / "prepared.onnx"
         quant_pre_process(str(onnx_path), str(prepared), skip_symbolic_shape=True)
@@ -155,13 +154,12 @@ def export(model: nn.Module, info: ModelInfo, fmt: str, out: Path, *, precision:
     if out.suffix.lower() != suffix:
         raise ValueError(f"--out {out}: {fmt} exports are {suffix} files (hdes opens a model by its suffix); "
                          f"name it {out.with_suffix(suffix).name}")
-    if precision == "int8":
-        calibration_frames(calib, info, calib_frames)  # a bad --calib fails now, not after the export
+    # read before the export, so that a bad --calib fails at once
+    reader = calibration_frames(calib, info, calib_frames) if precision == "int8" else None
     with tempfile.TemporaryDirectory() as tmp:
         onnx_path = export_onnx(model, info, out if fmt == "onnx" and precision == "fp32" else Path(tmp) / "m.onnx")
-        if precision == "int8":
-            onnx_path = quantize_int8(onnx_path, out if fmt == "onnx" else Path(tmp) / "m.int8.onnx", calib,
-                                      calib_frames)
+        if reader is not None:
+            onnx_path = quantize_int8(onnx_path, out if fmt == "onnx" else Path(tmp) / "m.int8.onnx", reader)
         if fmt == "openvino":
             return export_openvino(onnx_path, out, precision)
         if fmt == "tensorrt":
