@@ -6,7 +6,7 @@
 #   bash scripts/render_training_data.sh [stage8|stage9|stage11|all]     (default: all)
 # stage8: the shipped weights' sets (about 45 000 frames, 2.5 hours on a fresh machine); stage9: stage 8's
 # plus two (57 000); stage11: the sets of one scene per frame plus the three smallest older sets
-# (41 000, of which v11's 28 000 render in about 1.5 hours).
+# (27 000, of which v11's 14 000 render in about 45 minutes: a fresh machine renders and trains stage 11 in one sitting).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
@@ -29,8 +29,8 @@ if [ "$WHICH" = stage9 ] || [ "$WHICH" = all ]; then  # stage 9's new sets (sitt
   synth --out $RUNS/data/v9-robot --preset robot --frames 4000 --width 320 --height 240 --seed 307
 fi
 if [ "$WHICH" = stage11 ] || [ "$WHICH" = all ]; then  # stage 11's (sitting 11): one scene per frame, as the test sets
-  synth --out $RUNS/data/v11-cad60-scenes --preset cad60 --frames 16000 --seed 310 --sequence-length 1
-  synth --out $RUNS/data/v11-epfl-scenes --preset epfl --frames 8000 --width 256 --height 212 --seed 311 --sequence-length 1
-  synth --out $RUNS/data/v11-robot-scenes --preset robot --frames 4000 --width 320 --height 240 --seed 312 --sequence-length 1
+  synth --out $RUNS/data/v11-cad60-scenes --preset cad60 --frames 8000 --seed 310 --sequence-length 1
+  synth --out $RUNS/data/v11-epfl-scenes --preset epfl --frames 4000 --width 256 --height 212 --seed 311 --sequence-length 1
+  synth --out $RUNS/data/v11-robot-scenes --preset robot --frames 2000 --width 320 --height 240 --seed 312 --sequence-length 1
 fi
 bash scripts/install_real_photos.sh

@@ -22,7 +22,7 @@
 # robot-camera frames (v9 sets: about 52 600 training frames), 1 epoch at peak lr 2e-4; not shipped.
 # Stage 10 continued stage 9 on the same data with the person distance loss x6; not shipped.
 # Stage 11 (this script, defined in sitting 11) starts again from stage 8 (the shipped weights' fp32) with
-# stage 8's recipe, on many more scenes: sets of one scene per frame (v11: 28 000 frames, 28 000 scenes,
+# stage 8's recipe, on many more scenes: sets of one scene per frame (v11: 14 000 frames, 14 000 scenes,
 # where stage 9's 51 000 frames held about 4600) plus the three smallest older sets, 1 epoch.
 # At the end: bash scripts/check_stage.sh runs/v11-hdesnet stage11 last (release checks), then commit.
 set -euo pipefail
