@@ -349,3 +349,10 @@ def test_bad_run_inputs_get_one_clear_line(args, code, message, tmp_path, capsys
     assert main([a.replace("{tmp}", str(folder)) for a in args]) == code
     errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
     assert len(errors) == 1 and message.replace("{tmp}", str(folder)) in errors[0]
+
+
+def test_a_run_with_no_readable_frame_leaves_and_lists_no_outputs(tmp_path, capsys):
+    folder = _bad_inputs(tmp_path)
+    assert main(["run", str(folder / "broken"), "--out", str(folder / "out")]) == 1
+    assert not (folder / "out").exists()
+    assert "out" not in capsys.readouterr().out
