@@ -1,6 +1,9 @@
 """`hdes run` and `hdes demo`: people from depth + masks, the pipeline, outputs and failures."""
 
 import json
+import subprocess
+import sys
+import threading
 
 import cv2
 import numpy as np
@@ -12,6 +15,7 @@ from hdes.data.synth.generator import FrameRenderer, SynthConfig, generate
 from hdes.deploy.predictor import Predictor
 from hdes.perception.demo import approach_warnings, demo
 from hdes.perception.people import Person, find_people, intrinsics_for
+from hdes.perception.pipeline import RunConfig, run
 
 OPTIONAL_FLOAT = (float, int, type(None))
 PERSON_KEYS = {"id": int, "track_id": (int, type(None)), "distance_m": (float, int),
@@ -343,6 +347,8 @@ def _bad_inputs(tmp_path):
     (["run", "{tmp}/broken"], 1, "broken: no frame could be processed (1 unreadable)"),
     (["run", "{tmp}/broken", "--out", "{tmp}/file.txt"], 2, "--out {tmp}/file.txt: is a file; --out names a folder"),
     (["run", "{tmp}/broken", "--camera-pitch", "10"], 2, "--camera-pitch needs --camera-height"),
+    (["run", "{tmp}/broken", "--camera-height", "-1"], 2, "--camera-height -1.0 is not a height in metres"),
+    (["run", "{tmp}/broken", "--hfov", "500"], 2, "--hfov 500.0 is not a field of view in degrees"),
 ])
 def test_bad_run_inputs_get_one_clear_line(args, code, message, tmp_path, capsys):
     folder = _bad_inputs(tmp_path)
@@ -356,3 +362,38 @@ def test_a_run_with_no_readable_frame_leaves_and_lists_no_outputs(tmp_path, caps
     assert main(["run", str(folder / "broken"), "--out", str(folder / "out")]) == 1
     assert not (folder / "out").exists()
     assert "out" not in capsys.readouterr().out
+
+
+
+def test_a_run_that_fails_mid_stream_ends_its_threads(tmp_path, synthetic_frames, monkeypatch):
+    """Capture and the network stop before the error reaches the caller: a thread left in native code
+    when the interpreter exits aborts the process."""
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for i in range(8):
+        cv2.imwrite(str(frames / f"{i}.png"), cv2.cvtColor(synthetic_frames[i % 2][0], cv2.COLOR_RGB2BGR))
+    predictor = Predictor()
+    calls = []
+
+    def fails_on_the_third(rgb, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("backend failed")
+        return Predictor.predict(predictor, rgb, **kwargs)
+
+    monkeypatch.setattr(predictor, "predict", fails_on_the_third)
+    before = set(threading.enumerate())
+    with pytest.raises(RuntimeError, match="backend failed"):
+        run(str(frames), predictor, RunConfig(out=tmp_path / "out", draw=False))
+    assert [t for t in threading.enumerate() if t not in before and t.is_alive()] == []
+
+
+def test_a_refused_run_exits_cleanly_as_a_process(tmp_path, synthetic_frames):
+    """One error line and exit code 2, nothing else on stderr (no abort at exit)."""
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    cv2.imwrite(str(frames / "0.png"), cv2.cvtColor(synthetic_frames[0][0], cv2.COLOR_RGB2BGR))
+    done = subprocess.run([sys.executable, "-m", "hdes.cli", "run", str(frames), "--no-draw", "--out",
+                           str(tmp_path / "out"), "--hfov", "500"], capture_output=True, text=True, timeout=120)
+    assert (done.returncode, done.stderr.strip()) == (2, "hdes run: error: --hfov 500.0 is not a field of "
+                                                          "view in degrees")

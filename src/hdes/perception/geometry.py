@@ -64,6 +64,12 @@ def _finite(value) -> bool:
     return isinstance(value, (int, float)) and math.isfinite(value)
 
 
+def check_camera_height(height_m: float) -> None:
+    """ValueError unless height_m is a camera's height above the floor in metres (> 0, finite)."""
+    if not (height_m > 0 and math.isfinite(height_m)):
+        raise ValueError(f"--camera-height {height_m} is not a height in metres above the floor")
+
+
 #: For weights that carry no calibration of their own: the spreads measured for the stage-5 weights
 #: (shipped in sitting 5), no bias correction.
 DEFAULT_FUSION = FusionCalibration({"network": 0.114, "ground_plane": 0.071, "height_prior": 0.176},
@@ -85,8 +91,7 @@ class GroundPlane:
     @staticmethod
     def from_mounting(height_m: float, pitch_deg: float) -> GroundPlane:
         """A level camera height_m above the floor, tilted down by pitch_deg."""
-        if not (height_m > 0 and math.isfinite(height_m)):
-            raise ValueError(f"--camera-height {height_m} is not a height in metres above the floor")
+        check_camera_height(height_m)
         if not -90 < pitch_deg < 90:
             raise ValueError(f"--camera-pitch {pitch_deg} is not a pitch in degrees (down is positive)")
         p = math.radians(pitch_deg)

@@ -15,8 +15,8 @@ import numpy as np
 
 from ..cameras import DEFAULT_CAMERA
 from ..deploy.processing import Prediction
-from .geometry import (DEFAULT_FUSION, DISTANCE_SOURCES, FusionCalibration, GroundPlane, fit_ground_plane,
-                       foot_distance, fuse_distances, height_prior_distance)
+from .geometry import (DEFAULT_FUSION, DISTANCE_SOURCES, FusionCalibration, GroundPlane, check_camera_height,
+                       fit_ground_plane, foot_distance, fuse_distances, height_prior_distance)
 from .people import PeopleConfig, Person, find_people, intrinsics_for
 from .tracking import PersonTracker, TrackerConfig
 
@@ -59,6 +59,9 @@ class Perception:
         self.predictor, self.config = predictor, config
         self.tracker = PersonTracker(config.tracker) if config.track else None
         self.intrinsics = None
+        intrinsics_for(2, 2, intrinsics=config.intrinsics, hfov_deg=config.hfov_deg, camera=config.camera)  # fail now
+        if config.camera_height_m is not None:
+            check_camera_height(config.camera_height_m)
         self.plane: GroundPlane | None = None
         if config.camera_height_m is not None and config.camera_pitch_deg is not None:
             self.plane = GroundPlane.from_mounting(config.camera_height_m, config.camera_pitch_deg)

@@ -231,6 +231,7 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig(), *,
         print("hdes run: interrupted; outputs so far are complete", file=sys.stderr)
     finally:
         stop.set()
+        _end_threads(threads, inbox, predicted)
         writer.inbox.put(_END)
         writer.join()
         summary.wall_s = time.perf_counter() - start
@@ -238,3 +239,22 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig(), *,
     if writer.error:
         raise writer.error
     return summary
+
+
+def _end_threads(threads: list[threading.Thread], inbox: queue.Queue, predicted: queue.Queue) -> None:
+    """Wait for capture and the network to end once `stop` is set, emptying the queues they may be
+    blocked on: a thread still in native code (a decoder, the backend) when the interpreter exits
+    aborts the process."""
+    while any(thread.is_alive() for thread in threads):
+        for waiting in (inbox, predicted):
+            try:
+                while True:
+                    waiting.get_nowait()
+            except queue.Empty:
+                pass
+        try:
+            inbox.put_nowait(_END)  # wakes the network thread if it waits for a frame
+        except queue.Full:
+            pass
+        for thread in threads:
+            thread.join(timeout=0.02)
