@@ -10,6 +10,7 @@ import subprocess
 import sys
 import warnings
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -97,10 +98,18 @@ def files(tmp_path_factory):
     (truncated / "frame.png").write_bytes(png[: len(png) // 2])
     image = tmp / "image.png"
     image.write_bytes(png)
+    video = tmp / "video.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (64, 48))
+    for frame in np.random.default_rng(0).integers(0, 255, (10, 48, 64, 3), dtype=np.uint8):
+        writer.write(frame)
+    writer.release()
+    truncated_video = tmp / "truncated.mp4"  # the first half: no index ('moov atom'), FFmpeg cannot open it
+    truncated_video.write_bytes(video.read_bytes()[: video.stat().st_size // 2])
     bad_fusion = tmp / "bad_fusion.safetensors"
     save_weights(bad_fusion, {**load_checkpoint(default_model_path()), "fusion": {"rel_sigma": {"network": -1.0}}})
     return {"tmp": tmp, "good": good, "metres": with_depth("metres", 1.0), "tenth_mm": with_depth("tenth_mm", 1e4),
             "broken_json": broken_json, "meta_only": meta_only, "mixed": mixed, "truncated": truncated, "image": image,
+            "truncated_video": truncated_video,
             "weights": default_model_path(), "bad_fusion": bad_fusion}
 
 
@@ -112,6 +121,15 @@ def test_cli_bad_input_is_one_clear_line(files, capsys, argv, fragment, code):
     last = err.strip().splitlines()[-1]
     assert last.startswith("hdes ") and fragment in last, last
     assert len(last) < 400
+
+
+def test_an_unreadable_video_gets_hdes_line_alone(files, capfd):
+    """FFmpeg's own complaint (written by the decoder, below Python) is silenced: one line is left."""
+    assert main(["run", str(files["truncated_video"]), "--out", str(files["tmp"] / "run-video")]) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert err == [f"hdes run: error: {files['truncated_video']}: could not be opened; is it a video OpenCV "
+                   "can decode?"]
+    assert not (files["tmp"] / "run-video").exists()
 
 
 def test_data_check_accepts_the_declared_range(files, capsys):

@@ -13,6 +13,11 @@ from tqdm import tqdm
 
 from . import __version__
 
+# FFmpeg's own lines ("moov atom not found") would come before the one line that names the file and
+# the fix; read when the process first touches a video, so it is set here, and a user can still set
+# it to debug a decoder
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
 
 def _models_command(args: argparse.Namespace) -> int:
     from .models import VARIANTS, names
