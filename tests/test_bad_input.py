@@ -6,6 +6,7 @@ exit code); {name} in argv is replaced by a path from the `files` fixture. API_C
 """
 
 import shlex
+import socket
 import subprocess
 import sys
 import warnings
@@ -64,6 +65,13 @@ CLI_CASES = [
     # weights whose stored fusion calibration is damaged
     ("run {image} --out {tmp}/run-fusion --model {bad_fusion}",
      "bad_fusion.safetensors: fusion calibration {'rel_sigma': {'network': -1.0}}: needs a positive rel_sigma", 2),
+    # outputs that cannot be written: refused before any work
+    ("run {image} --out /proc/hdes-out", "--out /proc/hdes-out: cannot write there", 2),
+    ("run {image} --out {image}/out", "image.png is a file, not a folder", 2),
+    ("run {image} --out {tmp}/run-bag --bag /proc/hdes.mcap", "--bag /proc/hdes.mcap: cannot write there", 2),
+    ("run {image} --out {tmp}/run-rrd --rerun {image}", "already exists; give a new path (recordings are never", 2),
+    ("export --ckpt {weights} --format onnx --out /proc/hdes.onnx", "--out /proc/hdes.onnx: cannot write there", 2),
+    ("serve --port 99999", "--port 99999: not a port number (0-65535)", 2),
     # a checkpoint of another model: a short line
     ("train --data {good} --out {tmp}/run-init --init {weights} --num-classes 3 --batch-size 2 --workers 0",
      "weights do not fit hdesnet(num_classes=3): num_classes=None there vs 3 here", 2),
@@ -202,3 +210,11 @@ def test_body_model_prints_no_warp_cuda_warning():
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert "Warp CUDA warning" not in done.stderr
+
+
+def test_serve_on_a_port_in_use_is_one_line(capsys):
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        port = taken.getsockname()[1]
+        assert main(["serve", "--port", str(port)]) == 2
+    assert capsys.readouterr().err.strip() == (f"hdes serve: error: --host 127.0.0.1 --port {port}: cannot listen "
+                                               "there (Address already in use); choose another --port (or --host)")

@@ -270,8 +270,9 @@ def _output_sinks(args: argparse.Namespace) -> list:
 def _serve(args: argparse.Namespace) -> int:
     from .perception.perceive import PerceptionConfig
     from .serve.app import ServeConfig, create_app
-    from .serve.server import run_server
+    from .serve.server import check_address, run_server
 
+    check_address(args.host, args.port)  # before the model loads
     intrinsics = _intrinsics(args.intrinsics, args.hfov).as_tuple() if args.intrinsics else None
     perception = PerceptionConfig(intrinsics=intrinsics, hfov_deg=args.hfov, camera=args.camera,
                                   warn_distance_m=args.warn_distance)

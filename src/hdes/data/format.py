@@ -120,6 +120,26 @@ def atomic_path(path: Path, suffix: str = ".tmp") -> Iterator[Path]:
         raise
 
 
+def check_writable(path: Path, option: str) -> None:
+    """OSError naming `option` and `path` unless a file or folder can be created at (or in) `path`:
+    tried in the nearest existing folder with a temp file removed at once, so a refused run leaves nothing."""
+    target = Path(path).absolute()
+    folder = target
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        if folder != target:
+            raise NotADirectoryError(f"{option} {path}: {folder} is a file, not a folder; choose another path")
+        folder = folder.parent
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".hdes-probe.")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise OSError(f"{option} {path}: cannot write there ({error.strerror or error}); "
+                      "choose a folder you can write to") from None
+
+
 def remove_stale_temp_files(path: Path, suffix: str = ".tmp") -> None:
     """Delete the temp files `atomic_path(path)` leaves when its process is killed (kill -9)."""
     path = Path(path)

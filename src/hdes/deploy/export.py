@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..data.format import DatasetError, atomic_path, read_rgb
+from ..data.format import DatasetError, atomic_path, check_writable, read_rgb
 from .backends import BACKEND_SUFFIXES, _require, load_model, read_onnx_info
 from .metadata import ModelInfo, write_onnx_metadata, write_sidecar
 from .processing import preprocess
@@ -154,6 +154,7 @@ def export(model: nn.Module, info: ModelInfo, fmt: str, out: Path, *, precision:
     if out.suffix.lower() != suffix:
         raise ValueError(f"--out {out}: {fmt} exports are {suffix} files (hdes opens a model by its suffix); "
                          f"name it {out.with_suffix(suffix).name}")
+    check_writable(out, "--out")
     # read before the export, so that a bad --calib fails at once
     reader = calibration_frames(calib, info, calib_frames) if precision == "int8" else None
     with tempfile.TemporaryDirectory() as tmp:

@@ -21,7 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..data.format import Intrinsics
+from ..data.format import Intrinsics, check_writable
 from ..perception.geometry import backproject
 from ..visualize import INSTANCE_COLOURS
 
@@ -68,7 +68,10 @@ class RerunRecording:
         self.path = Path(path)
         if self.path.is_dir():
             raise IsADirectoryError(f"--rerun {self.path}: is a folder; give a file name such as out.rrd")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.path.exists():
+            raise FileExistsError(f"--rerun {self.path}: already exists; give a new path (recordings are never "
+                                  "overwritten)")
+        check_writable(self.path, "--rerun")
         self._partial = self.path.with_name(self.path.name + ".partial")
         self.jpeg_quality = jpeg_quality
         self.stream = None  # opened with the first frame: a run that processes none leaves nothing
@@ -86,6 +89,7 @@ class RerunRecording:
         rr = self.rr
         if self.stream is None:
             self.stream = rr.RecordingStream("hdes", recording_id=str(uuid.uuid4()))
+            self.path.parent.mkdir(parents=True, exist_ok=True)
             self.stream.save(self._partial)
             self.stream.log("world", rr.ViewCoordinates.RDF, static=True)
         log = self.stream.log

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.format import Intrinsics
+from ..data.format import Intrinsics, check_writable
 
 #: the hdes_msgs .msg files (the colcon package ros/hdes_msgs/ in the repository)
 MSG_DIR = Path(__file__).resolve().parent / "msg"
@@ -69,6 +69,7 @@ class BagWriter:
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f"--bag {self.path}: already exists; give a new path (bags are never overwritten)")
+        check_writable(self.path, "--bag")
         self.mcap = self.path.suffix.lower() == ".mcap"
         self.frame_id = frame_id
         self.store = hdes_typestore()
@@ -80,6 +81,7 @@ class BagWriter:
         rosbag2 = self._rosbag2
         if self.mcap and self._target.exists():
             shutil.rmtree(self._target)  # left by a run that was killed
+        self._target.parent.mkdir(parents=True, exist_ok=True)
         plugin = rosbag2.StoragePlugin.MCAP if self.mcap else rosbag2.StoragePlugin.SQLITE3
         self._bag = rosbag2.Writer(self._target, version=9, storage_plugin=plugin)
         self._bag.open()

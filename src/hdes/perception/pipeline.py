@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.format import MAX_DEPTH_M
+from ..data.format import MAX_DEPTH_M, check_writable
 from ..deploy.predictor import Predictor
 from ..visualize import annotate
 from .geometry import GroundPlane
@@ -93,6 +93,7 @@ def default_sinks(config: RunConfig, *, video: bool, fps: float) -> list[Sink]:
         out = Path(config.out)
         if out.exists() and not out.is_dir():
             raise ValueError(f"--out {out}: is a file; --out names a folder for the outputs (created if missing)")
+        check_writable(out, "--out")
         earlier = [p.name for p in (out / "people.jsonl", out / "annotated.mp4", out / "annotated") if p.exists()]
         if earlier:
             raise ValueError(f"--out {out}: holds an earlier run's outputs ({', '.join(earlier)}); "

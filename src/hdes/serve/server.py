@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import os
+import socket
 import threading
 import time
 from contextlib import contextmanager
@@ -19,6 +21,19 @@ def _uvicorn():
     except ImportError:
         raise ImportError("hdes serve needs uvicorn: pip install 'hdes[serve]'") from None
     return uvicorn
+
+
+def check_address(host: str, port: int) -> None:
+    """OSError naming --host/--port and the fix unless a server can listen on host:port (tried with
+    a socket closed at once; port 0 picks a free one)."""
+    if not 0 <= port <= 65535:
+        raise ValueError(f"--port {port}: not a port number (0-65535)")
+    try:
+        with socket.create_server((host, port)):
+            pass
+    except OSError as error:
+        raise OSError(f"--host {host} --port {port}: cannot listen there ({os.strerror(error.errno) if error.errno else error}); "
+                      "choose another --port (or --host)") from None
 
 
 def run_server(app, host: str = "127.0.0.1", port: int = 8000) -> None:
