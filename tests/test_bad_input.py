@@ -72,6 +72,9 @@ CLI_CASES = [
     ("run {image} --out {tmp}/run-rrd --rerun {image}", "already exists; give a new path (recordings are never", 2),
     ("export --ckpt {weights} --format onnx --out /proc/hdes.onnx", "--out /proc/hdes.onnx: cannot write there", 2),
     ("serve --port 99999", "--port 99999: not a port number (0-65535)", 2),
+    ("data show {good} --out /proc/hdes-sheet.png", "--out /proc/hdes-sheet.png: cannot write there", 2),
+    ("data synth --out {image} --frames 1", "image.png: is a file; give a folder (created if missing)", 2),
+    ("demo --out {image}", "image.png: is a file; give a folder (created if missing)", 2),
     # a checkpoint of another model: a short line
     ("train --data {good} --out {tmp}/run-init --init {weights} --num-classes 3 --batch-size 2 --workers 0",
      "weights do not fit hdesnet(num_classes=3): num_classes=None there vs 3 here", 2),

@@ -345,7 +345,7 @@ def _bad_inputs(tmp_path):
     (["run", "7"], 2, "camera 7: could not be opened"),
     (["run", "nowhere.mp4"], 2, "no such file, folder or camera index"),
     (["run", "{tmp}/broken"], 1, "broken: no frame could be processed (1 unreadable)"),
-    (["run", "{tmp}/broken", "--out", "{tmp}/file.txt"], 2, "--out {tmp}/file.txt: is a file; --out names a folder"),
+    (["run", "{tmp}/broken", "--out", "{tmp}/file.txt"], 2, "--out {tmp}/file.txt: is a file; give a folder (created if missing)"),
     (["run", "{tmp}/broken", "--camera-pitch", "10"], 2, "--camera-pitch needs --camera-height"),
     (["run", "{tmp}/broken", "--camera-height", "-1"], 2, "--camera-height -1.0 is not a height in metres"),
     (["run", "{tmp}/broken", "--hfov", "500"], 2, "--hfov 500.0 is not a field of view in degrees"),

@@ -12,6 +12,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from . import __version__
+from .data.format import check_writable
 
 # FFmpeg's own lines ("moov atom not found") would come before the one line that names the file and
 # the fix; read when the process first touches a video, so it is set here, and a user can still set
@@ -594,6 +595,8 @@ USER_ERRORS = (ValueError, TypeError, OSError, FloatingPointError, ImportError, 
 #: options whose value may start with '-' (argparse would take `--intrinsics -259,...` for an option)
 NEGATIVE_VALUE_OPTIONS = ("--intrinsics",)
 MAX_MESSAGE_CHARS = 400
+#: the commands whose --out is a folder (the others write one file)
+FOLDER_OUTPUTS = ("data synth", "data import", "train", "run", "demo")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:
@@ -629,6 +632,8 @@ def main(argv: list[str] | None = None) -> int:
     name = " ".join(filter(None, [args.command, getattr(args, "data_command", None),
                                   getattr(args, "bench_command", None)]))
     try:
+        if getattr(args, "out", None) is not None:  # every command's --out: refused before any work
+            check_writable(args.out, "--out", folder_wanted=name in FOLDER_OUTPUTS)
         return args.handler(args)
     except USER_ERRORS as error:
         if os.environ.get("HDES_DEBUG"):

@@ -120,14 +120,17 @@ def atomic_path(path: Path, suffix: str = ".tmp") -> Iterator[Path]:
         raise
 
 
-def check_writable(path: Path, option: str) -> None:
-    """OSError naming `option` and `path` unless a file or folder can be created at (or in) `path`:
-    tried in the nearest existing folder with a temp file removed at once, so a refused run leaves nothing."""
+def check_writable(path: Path, option: str, *, folder_wanted: bool = False) -> None:
+    """OSError naming `option` and `path` unless a file (or, folder_wanted, a folder) can be created at
+    (or in) `path`: tried in the nearest existing folder with a temp file removed at once, so a refused
+    run leaves nothing."""
     target = Path(path).absolute()
     folder = target
     while not folder.exists():
         folder = folder.parent
     if not folder.is_dir():
+        if folder == target and folder_wanted:
+            raise NotADirectoryError(f"{option} {path}: is a file; give a folder (created if missing)")
         if folder != target:
             raise NotADirectoryError(f"{option} {path}: {folder} is a file, not a folder; choose another path")
         folder = folder.parent

@@ -57,7 +57,7 @@ def resolve_model(label: str) -> tuple[str, dict]:
         return "hdesnet", dict(VARIANTS[label])
     if label in names():
         return label, {}
-    raise ValueError(f"unknown model {label!r}; choose from: {', '.join(names() + list(VARIANTS))}")
+    raise ValueError(f"unknown model {label!r}; choose from: {', '.join(dict.fromkeys(names() + list(VARIANTS)))}")
 
 
 def cpu_name() -> str:

@@ -91,9 +91,7 @@ def default_sinks(config: RunConfig, *, video: bool, fps: float) -> list[Sink]:
         sinks.append(StdoutSink())
     if config.out is not None:
         out = Path(config.out)
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"--out {out}: is a file; --out names a folder for the outputs (created if missing)")
-        check_writable(out, "--out")
+        check_writable(out, "--out", folder_wanted=True)
         earlier = [p.name for p in (out / "people.jsonl", out / "annotated.mp4", out / "annotated") if p.exists()]
         if earlier:
             raise ValueError(f"--out {out}: holds an earlier run's outputs ({', '.join(earlier)}); "
