@@ -33,6 +33,7 @@ from hdes.deploy.predictor import default_model_path
 from hdes.engine.checkpoint import load_checkpoint, save_weights
 from hdes.engine.config import VAL_METRICS, TrainConfig
 from hdes.engine.evaluate import run_evaluation
+from hdes.metrics import paired_median_difference
 
 LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
 SELECTION = {"cad60": SynthConfig(preset="cad60", frames=400, seed=8000, sequence_length=1),
@@ -42,7 +43,7 @@ SELECTION = {"cad60": SynthConfig(preset="cad60", frames=400, seed=8000, sequenc
 def score(weights: Path, data: str, split: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "results.json"
-        run_evaluation(weights, Path(data), split=split, json_out=out)
+        run_evaluation(weights, Path(data), split=split, json_out=out, per_person=True)
         return json.loads(out.read_text())
 
 
@@ -81,6 +82,11 @@ def main() -> None:
             for name, results in (("committed", old), ("candidate", new)):
                 print(f"{name}: {args.metric} {results[args.metric]:.4f}, People IoU {results['people_iou']:.4f}, "
                       f"RMSE {results['rmse']:.4f} m on {label}")
+            difference, low, high = paired_median_difference(new["person_distance_rel_each"],
+                                                             old["person_distance_rel_each"])
+            print(f"paired: candidate - committed person distance error {100 * difference:+.2f} points "
+                  f"(95 % bootstrap interval {100 * low:+.2f} to {100 * high:+.2f}) over {new['people']} people "
+                  f"on {label}; reported, the rule above decides")
     if better:
         save_weights(default_model_path(), chosen)
         print(f"wrote {default_model_path()} (step {chosen.get('global_step')})")

@@ -1,9 +1,10 @@
 import math
 
+import numpy as np
 import pytest
 import torch
 
-from hdes.metrics import ConfusionMatrix, DepthMeter, Evaluator, depth_errors
+from hdes.metrics import ConfusionMatrix, DepthMeter, Evaluator, depth_errors, paired_median_difference
 
 
 def test_depth_errors_hand_computed():
@@ -102,3 +103,16 @@ def test_perfect_prediction():
     out = evaluator.compute()
     assert out["rmse"] == pytest.approx(0.0, abs=1e-6)
     assert out["delta1"] == 1.0 and out["people_iou"] == 1.0 and out["miou"] == 1.0
+
+
+@pytest.mark.parametrize("shift, interval_holds_zero", [(0.0, True), (0.01, False), (-0.01, False)])
+def test_paired_median_difference(shift, interval_holds_zero):
+    b = np.random.default_rng(1).uniform(0.0, 0.2, 400)
+    difference, low, high = paired_median_difference(b + shift, b)
+    assert difference == pytest.approx(shift) and low <= difference <= high
+    assert (low <= 0 <= high) == interval_holds_zero
+
+
+def test_paired_median_difference_needs_pairs():
+    with pytest.raises(ValueError, match="two equal, non-empty 1-D arrays"):
+        paired_median_difference([0.1, 0.2], [0.1])

@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -17,6 +18,7 @@ from hdes.cli import main
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.engine.checkpoint import model_from_checkpoint
 from hdes.engine.config import TrainConfig, resolve_recipe
+from hdes.engine.evaluate import run_evaluation
 from hdes.engine.trainer import train
 
 TINY_MODEL = {"width_mult": 0.25, "channels": 16}
@@ -138,6 +140,11 @@ def test_eval_reproduces_the_metrics_module(synth_set, tmp_path, capsys):
     for key in ("rmse", "mae", "absrel", "delta1", "people_iou", "miou", "person_rmse"):
         assert reported[key] == pytest.approx(expected[key], rel=1e-5, abs=1e-7), key
     assert len(list((tmp_path / "fig").glob("*.png"))) == 4
+    assert "person_distance_rel_each" not in reported  # only when asked for
+    run_evaluation(tmp_path / "run" / "best.pt", synth_set, json_out=tmp_path / "each.json", workers=0, per_person=True)
+    each = json.loads((tmp_path / "each.json").read_text())
+    assert len(each["person_distance_rel_each"]) == each["people"] > 0
+    assert np.median(each["person_distance_rel_each"]) == pytest.approx(each["person_distance_rel"])
 
 
 def test_bad_checkpoints_give_one_clear_error(synth_set, tmp_path, capsys):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 import torch.distributed as dist
 
@@ -138,6 +139,19 @@ class Evaluator:
         results.update(self.confusion.compute(self.person_class))
         results["images"] = self.depth.images
         return results
+
+
+def paired_median_difference(a: np.ndarray, b: np.ndarray, *, resamples: int = 2000, seed: int = 0
+                             ) -> tuple[float, float, float]:
+    """median(a) - median(b) for paired samples (a[i], b[i]: one person scored by two models), and
+    its 95 % bootstrap interval (people resampled with replacement, the pairs kept together)."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    if a.shape != b.shape or a.ndim != 1 or len(a) == 0:
+        raise ValueError(f"paired samples need two equal, non-empty 1-D arrays, got {a.shape} and {b.shape}")
+    picks = np.random.default_rng(seed).integers(0, len(a), (resamples, len(a)))
+    differences = np.median(a[picks], axis=1) - np.median(b[picks], axis=1)
+    low, high = np.percentile(differences, [2.5, 97.5])
+    return float(np.median(a) - np.median(b)), float(low), float(high)
 
 
 def _all_reduce(tensor: torch.Tensor) -> torch.Tensor:

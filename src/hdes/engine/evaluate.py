@@ -60,8 +60,10 @@ def metric_outputs(model: nn.Module, batch: dict, device: torch.device, channels
 
 @torch.no_grad()
 def evaluate(model: nn.Module, loader: DataLoader, runtime: Runtime, *, num_classes: int = 2,
-             max_depth_m: float = MAX_DEPTH_M, channels_last: bool = False, progress: bool = True) -> dict:
-    """Metrics over every batch of `loader` (reduced across ranks when distributed)."""
+             max_depth_m: float = MAX_DEPTH_M, channels_last: bool = False, progress: bool = True,
+             per_person: bool = False) -> dict:
+    """Metrics over every batch of `loader` (reduced across ranks when distributed); per_person adds
+    "person_distance_rel_each", every ground-truth person's relative distance error in loader order."""
     was_training = model.training
     model.eval()
     evaluator = Evaluator(num_classes=num_classes, max_depth_m=max_depth_m)
@@ -82,6 +84,8 @@ def evaluate(model: nn.Module, loader: DataLoader, runtime: Runtime, *, num_clas
     results["people"] = len(distances)
     results["person_distance_abs_m"] = float(np.median([d[0] for d in distances])) if distances else None
     results["person_distance_rel"] = float(np.median([d[1] for d in distances])) if distances else None
+    if per_person:
+        results["person_distance_rel_each"] = [d[1] for d in distances]
     return results
 
 
@@ -127,8 +131,10 @@ def write_figures(model: nn.Module, loader: DataLoader, out: Path, runtime: Runt
 
 def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Path | None = None,
                    figures: Path | None = None, batch_size: int = 8, workers: int = 2, device: str = "auto",
-                   resize: tuple[int, int] | None = None, use_intrinsics: bool = True) -> str:
+                   resize: tuple[int, int] | None = None, use_intrinsics: bool = True, per_person: bool = False) -> str:
     """`hdes eval`: metrics of a checkpoint on a dataset split; returns the printed table.
+    per_person: the JSON also lists every person's distance error (in the dataset's order, so that
+    two checkpoints scored on one dataset pair up person by person).
 
     use_intrinsics False: a canonical-camera model is told nothing about the frames' camera and
     assumes its canonical one (to measure what the intrinsics are worth).
@@ -154,7 +160,8 @@ def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Pat
     if len(dataset) == 0:
         raise ValueError(f"{data}: split {split!r} has no frames")
     loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=workers)
-    results = evaluate(model, loader, runtime, num_classes=model.num_classes, max_depth_m=config.max_depth_m)
+    results = evaluate(model, loader, runtime, num_classes=model.num_classes, max_depth_m=config.max_depth_m,
+                       per_person=per_person)
     results.update({"checkpoint": checkpoint["path"], "data": str(data), "split": split,
                     "model": config.model, "model_options": config.model_options})
     if json_out:
