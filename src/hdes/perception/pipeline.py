@@ -240,11 +240,13 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig(), *,
     return summary
 
 
-def _end_threads(threads: list[threading.Thread], inbox: queue.Queue, predicted: queue.Queue) -> None:
-    """Wait for capture and the network to end once `stop` is set, emptying the queues they may be
-    blocked on: a thread still in native code (a decoder, the backend) when the interpreter exits
-    aborts the process."""
-    while any(thread.is_alive() for thread in threads):
+def _end_threads(threads: list[threading.Thread], inbox: queue.Queue, predicted: queue.Queue,
+                 timeout_s: float = 5.0) -> None:
+    """Wait (up to timeout_s: a camera that never answers is left behind) for capture and the
+    network to end once `stop` is set, emptying the queues they may be blocked on: a thread still in
+    native code (a decoder, the backend) when the interpreter exits aborts the process."""
+    deadline = time.monotonic() + timeout_s
+    while any(thread.is_alive() for thread in threads) and time.monotonic() < deadline:
         for waiting in (inbox, predicted):
             try:
                 while True:
