@@ -243,8 +243,7 @@ def _run(args: argparse.Namespace) -> int:
               f"{summary.model_fps:.1f} FPS (median), {summary.skipped} unreadable, {summary.dropped} dropped")
     print(report, file=log)
     for path in summary.outputs:
-        if Path(path).exists():  # sinks remove what they hold no frame for
-            print(f"  {path}", file=log)
+        print(f"  {path}", file=log)
     if args.profile:
         print(summary.profile_table(), file=log)
     if summary.frames == 0:

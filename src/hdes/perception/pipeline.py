@@ -55,7 +55,7 @@ class RunSummary:
     dropped: int = 0
     wall_s: float = 0.0
     latencies_ms: list[float] = field(default_factory=list)  # perception per frame: network + people
-    outputs: list[str] = field(default_factory=list)
+    outputs: list[str] = field(default_factory=list)  # the files and folders the run wrote (set at its end)
     stage_ms: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
 
     @property
@@ -152,8 +152,6 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig(), *,
     summary = RunSummary()
     all_sinks = default_sinks(config, video=not hasattr(frames, "paths"), fps=frames.fps or config.video_fps)
     all_sinks += list(sinks or [])
-    summary.outputs = [str(getattr(s, "path", None) or getattr(s, "folder", "")) for s in all_sinks
-                       if getattr(s, "path", None) or getattr(s, "folder", None)]
     perception = Perception(predictor, config.perception)
     writer = _Writer(all_sinks, summary, predictor.info.max_depth_m or MAX_DEPTH_M)
     inbox: queue.Queue = queue.Queue(maxsize=4)
@@ -235,6 +233,9 @@ def run(source: str, predictor: Predictor, config: RunConfig = RunConfig(), *,
         writer.join()
         summary.wall_s = time.perf_counter() - start
         summary.skipped = frames.skipped
+        # what the sinks wrote: a sink that got no frame leaves nothing
+        summary.outputs = [str(where) for where in (getattr(s, "path", None) or getattr(s, "folder", None)
+                                                    for s in all_sinks) if where and Path(where).exists()]
     if writer.error:
         raise writer.error
     return summary
