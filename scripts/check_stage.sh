@@ -2,7 +2,7 @@
 # The release checks of a finished training stage, and the model card's measurements of it.
 #   bash scripts/check_stage.sh runs/v4-hdesnet stage4 [last|best]
 # 1. publish_weights.py: the latest fp32 weights always; the shipped fp16 weights only if the
-#    candidate wins on the two 200-scene selection sets.
+#    candidate passes the selection rule on the two 1600-scene selection sets (see its docstring).
 # 2. If it was published: tests/test_run.py (a single-frame person, the demo clip) must pass with
 #    it, else the shipped weights are restored ("held back").
 # 3. Fresh-scene test sets (seeds 9000+) and the real-footage check at the network's input and at

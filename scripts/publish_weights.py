@@ -1,22 +1,24 @@
 """Publish a training run's weights into the repository, as every sitting must before it ends.
 
-    python scripts/publish_weights.py runs/v3-hdesnet [--metric person_distance_rel] [--candidate best]
+    python scripts/publish_weights.py runs/v11-hdesnet [--candidate best|last]
 
 - checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always (overwritten in
   place): a fresh machine continues with `hdes train --init` from it.
 - src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt (or
-  RUN/last.pt with --candidate last: a short, noisy validation split can pick a mid-schedule
-  step as best while the annealed last step is better on the selection sets), only if on both
-  selection sets it beats the committed weights by --metric without a lower People IoU, or
-  (since sitting 6, set before stage 7 was trained) it is worse by --metric by at most
-  --tolerance while its People IoU is higher by at least --iou-margin. The selection sets:
-  400 fresh CAD-60-like and 400 EPFL-like scenes at native resolution, one scene per frame
-  (seeds 8000 and 8001: not the model card's test seeds 9000+, so the test sets never choose
-  the weights; 200 each up to stage 8, whose medians moved by about half a point between
-  near-equal weights: the first 200 scenes are the same). RUN's own validation split is scored
-  and printed too, but does not decide: a split of 10-15 scenes in clips of 20 frames moved the shipped weights' distance error between
-  8.9 % and 18.4 %, while the 200-scene set gives 13.9 %. All are scored here, on the same
-  frames, with `hdes eval`'s code.
+  RUN/last.pt with --candidate last), only if it passes the selection rule against the committed
+  weights. Both are scored on the same frames with `hdes eval`'s code, so each person is scored
+  twice, and a bootstrap over the people (pairs kept together) gives a 95 % interval of the
+  difference of the median person distance errors (`hdes.metrics.paired_median_difference`).
+  The candidate ships if
+  1. over the people of both selection sets pooled, the interval lies wholly below zero;
+  2. on neither set does its own interval lie wholly above zero;
+  3. its People IoU is at most 1 point lower on either set.
+  The selection sets: 1600 fresh CAD-60-like and 1600 EPFL-like scenes at native resolution, one
+  scene per frame (seeds 8100 and 8101; the model card's test sets use seeds 9000+, so they never
+  choose the weights). The rule and the sets were fixed in sitting 13, before stage 11 or any
+  later stage was scored on them: the 400-scene sets used up to stage 11 (seeds 8000 and 8001)
+  gave intervals about ±0.7 points wide, wider than the differences between stages 8-11.
+  RUN's own validation split is scored and printed too, but does not decide.
 """
 
 from __future__ import annotations
@@ -31,69 +33,73 @@ import torch
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.predictor import default_model_path
 from hdes.engine.checkpoint import load_checkpoint, save_weights
-from hdes.engine.config import VAL_METRICS, TrainConfig
+from hdes.engine.config import TrainConfig
 from hdes.engine.evaluate import run_evaluation
 from hdes.metrics import paired_median_difference
 
 LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
-SELECTION = {"cad60": SynthConfig(preset="cad60", frames=400, seed=8000, sequence_length=1),
-             "epfl": SynthConfig(preset="epfl", frames=400, seed=8001, sequence_length=1)}
+SELECTION = {"cad60": SynthConfig(preset="cad60", frames=1600, seed=8100, sequence_length=1),
+             "epfl": SynthConfig(preset="epfl", frames=1600, seed=8101, sequence_length=1)}
+IOU_DROP_ALLOWED = 0.01  # People IoU, as a fraction
 
 
-def score(weights: Path, data: str, split: str) -> dict:
+def score(weights: Path, data: Path, split: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "results.json"
-        run_evaluation(weights, Path(data), split=split, json_out=out, per_person=True)
+        run_evaluation(weights, data, split=split, json_out=out, per_person=True)
         return json.loads(out.read_text())
+
+
+def paired_line(label: str, new: list[float], old: list[float]) -> tuple[float, float]:
+    """Print the paired difference (candidate - committed) of the median person distance error, each
+    person's relative error in `new` and `old` (N,); returns its 95 % interval (low, high) as fractions."""
+    difference, low, high = paired_median_difference(new, old)
+    print(f"paired: candidate - committed person distance error {100 * difference:+.2f} points "
+          f"(95 % bootstrap interval {100 * low:+.2f} to {100 * high:+.2f}) over {len(new)} people on {label}")
+    return low, high
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
-    parser.add_argument("--metric", default="person_distance_rel", choices=list(VAL_METRICS))
     parser.add_argument("--candidate", default="best", choices=("best", "last"), help="RUN/best.pt or RUN/last.pt")
-    parser.add_argument("--tolerance", type=float, default=0.005,
-                        help="how much worse by --metric, in its units, a candidate with better masks may be "
-                             "(default: %(default)s, half a point of the relative distance error)")
-    parser.add_argument("--iou-margin", type=float, default=0.02,
-                        help="the People IoU gain that buys --tolerance (default: %(default)s, 2 points)")
     args = parser.parse_args()
     save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
     print(f"wrote {LATEST}")
     chosen = load_checkpoint(args.run / f"{args.candidate}.pt")
     config = TrainConfig.from_dict(chosen["config"])
-    sets = {f"{config.data} ({config.val_split}, reported only)": (config.data, config.val_split, False)}
-    for name, synth in SELECTION.items():
-        selection = Path(f"runs/selection-{name}-scenes")
-        generate(synth, selection, workers=2)
-        sets[str(selection)] = (selection, "all", True)
-    higher = VAL_METRICS[args.metric]
-    better = True
+    reasons = []
+    pooled = {"candidate": [], "committed": []}
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"
         save_weights(candidate, chosen)  # fp16, scored as it would ship
-        for label, (data, split, decides) in sets.items():
+        sets = [(f"{config.data} ({config.val_split}, reported only)", Path(config.data), config.val_split, False)]
+        for name, synth in SELECTION.items():
+            selection = Path(f"runs/selection{synth.frames}-{name}-scenes")
+            generate(synth, selection, workers=2)
+            sets.append((str(selection), selection, "all", True))
+        for label, data, split, decides in sets:
             new, old = score(candidate, data, split), score(default_model_path(), data, split)
-            if decides:
-                gain = (new[args.metric] - old[args.metric]) * (1 if higher else -1)  # > 0: the candidate is better
-                iou_gain = new["people_iou"] - old["people_iou"]
-                wins = (gain > 0 and iou_gain >= 0) or (gain >= -args.tolerance and iou_gain >= args.iou_margin)
-                better = better and wins
             for name, results in (("committed", old), ("candidate", new)):
-                print(f"{name}: {args.metric} {results[args.metric]:.4f}, People IoU {results['people_iou']:.4f}, "
-                      f"RMSE {results['rmse']:.4f} m on {label}")
-            difference, low, high = paired_median_difference(new["person_distance_rel_each"],
-                                                             old["person_distance_rel_each"])
-            print(f"paired: candidate - committed person distance error {100 * difference:+.2f} points "
-                  f"(95 % bootstrap interval {100 * low:+.2f} to {100 * high:+.2f}) over {new['people']} people "
-                  f"on {label}; reported, the rule above decides")
-    if better:
+                print(f"{name}: person distance error {results['person_distance_rel']:.4f}, "
+                      f"People IoU {results['people_iou']:.4f}, RMSE {results['rmse']:.4f} m on {label}")
+            low, _ = paired_line(label, new["person_distance_rel_each"], old["person_distance_rel_each"])
+            if not decides:
+                continue
+            pooled["candidate"].extend(new["person_distance_rel_each"])
+            pooled["committed"].extend(old["person_distance_rel_each"])
+            if low > 0:
+                reasons.append(f"its person distance error is worse on {label} (interval wholly above 0)")
+            if new["people_iou"] < old["people_iou"] - IOU_DROP_ALLOWED:
+                reasons.append(f"its People IoU is more than {100 * IOU_DROP_ALLOWED:.0f} point lower on {label}")
+    _, high = paired_line("both selection sets pooled", pooled["candidate"], pooled["committed"])
+    if high >= 0:
+        reasons.append("over both selection sets pooled, its interval does not lie wholly below 0")
+    if reasons:
+        print("the committed weights stay: " + "; ".join(reasons))
+    else:
         save_weights(default_model_path(), chosen)
         print(f"wrote {default_model_path()} (step {chosen.get('global_step')})")
-    else:
-        print("the committed weights stay: the candidate does not beat them on both selection sets "
-              f"(--metric better with no lower People IoU, or at most {args.tolerance} worse with People IoU "
-              f"{args.iou_margin} higher)")
 
 
 if __name__ == "__main__":
