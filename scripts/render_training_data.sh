@@ -3,22 +3,23 @@
 # that the stage can start; scripts/train_shipped_weights.sh calls it first. Every set is
 # deterministic from its seed, and a rerun renders only the frames that are missing (about 5 frames/s
 # with 2 workers on a 2-core machine with nothing else running).
-#   bash scripts/render_training_data.sh [stage8|stage9|stage11|all]     (default: all)
+#   bash scripts/render_training_data.sh [stage8|stage9|stage11|stage12|all]     (default: all)
 # stage8: the shipped weights' sets (about 45 000 frames, 2.5 hours on a fresh machine); stage9: stage 8's
 # plus two (57 000); stage11: the sets of one scene per frame plus the three smallest older sets
-# (27 000, of which v11's 14 000 render in about 45 minutes: a fresh machine renders and trains stage 11 in one sitting).
+# (27 000, of which v11's 14 000 render in about 45 minutes: a fresh machine renders and trains stage 11 in one sitting);
+# stage12: stage 11's sets with the v11 sets whole (41 000: the second halves of the v11 sets were cut from stage 11).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
 WHICH=${1:-all}
-case $WHICH in stage8|stage9|stage11|all) ;; *) echo "usage: $0 [stage8|stage9|stage11|all]" >&2; exit 2;; esac
+case $WHICH in stage8|stage9|stage11|stage12|all) ;; *) echo "usage: $0 [stage8|stage9|stage11|stage12|all]" >&2; exit 2;; esac
 synth() { $HDES data synth --workers 2 "$@"; }
 # in every stage (stage 3 on): 20-frame sequences of CAD-60-like and EPFL-like scenes, 4-frame randomised ones
 synth --out $RUNS/data/v3-cad60 --preset cad60 --frames 3000 --seed 300
 synth --out $RUNS/data/v3-epfl --preset epfl --frames 1000 --width 256 --height 212 --seed 301
 synth --out $RUNS/data/v2-train --preset cad60 --frames 8824 --width 160 --height 120 --randomize --sequence-length 4 --seed 200
-if [ "$WHICH" != stage11 ]; then  # stages 5-10
+if [ "$WHICH" = stage8 ] || [ "$WHICH" = stage9 ] || [ "$WHICH" = all ]; then  # stages 5-10
   synth --out $RUNS/data/v5-cad60 --preset cad60 --frames 12000 --seed 302
   synth --out $RUNS/data/v5-epfl --preset epfl --frames 4000 --width 256 --height 212 --seed 303
   synth --out $RUNS/data/v6-robot --preset robot --frames 4000 --width 320 --height 240 --seed 304
@@ -28,9 +29,10 @@ if [ "$WHICH" = stage9 ] || [ "$WHICH" = all ]; then  # stage 9's new sets (sitt
   synth --out $RUNS/data/v9-epfl --preset epfl --frames 8000 --width 256 --height 212 --seed 306
   synth --out $RUNS/data/v9-robot --preset robot --frames 4000 --width 320 --height 240 --seed 307
 fi
-if [ "$WHICH" = stage11 ] || [ "$WHICH" = all ]; then  # stage 11's (sitting 11): one scene per frame, as the test sets
-  synth --out $RUNS/data/v11-cad60-scenes --preset cad60 --frames 8000 --seed 310 --sequence-length 1
-  synth --out $RUNS/data/v11-epfl-scenes --preset epfl --frames 4000 --width 256 --height 212 --seed 311 --sequence-length 1
-  synth --out $RUNS/data/v11-robot-scenes --preset robot --frames 2000 --width 320 --height 240 --seed 312 --sequence-length 1
+if [ "$WHICH" != stage8 ] && [ "$WHICH" != stage9 ]; then  # stage 11's (sitting 11): one scene per frame, as the test sets
+  whole=$([ "$WHICH" = stage11 ] && echo 1 || echo 2)  # stage 11 trained on the first halves (sitting 12), stage 12 on all
+  synth --out $RUNS/data/v11-cad60-scenes --preset cad60 --frames $((8000 * whole)) --seed 310 --sequence-length 1
+  synth --out $RUNS/data/v11-epfl-scenes --preset epfl --frames $((4000 * whole)) --width 256 --height 212 --seed 311 --sequence-length 1
+  synth --out $RUNS/data/v11-robot-scenes --preset robot --frames $((2000 * whole)) --width 320 --height 240 --seed 312 --sequence-length 1
 fi
 bash scripts/install_real_photos.sh

@@ -21,23 +21,27 @@
 # Stage 9 continued stage 8 with its recipe on stage 8's data plus 8000 EPFL-like and 4000
 # robot-camera frames (v9 sets: about 52 600 training frames), 1 epoch at peak lr 2e-4; not shipped.
 # Stage 10 continued stage 9 on the same data with the person distance loss x6; not shipped.
-# Stage 11 (this script, defined in sitting 11) starts again from stage 8 (the shipped weights' fp32) with
-# stage 8's recipe, on many more scenes: sets of one scene per frame (v11: 14 000 frames, 14 000 scenes,
-# where stage 9's 51 000 frames held about 4600) plus the three smallest older sets, 1 epoch.
-# At the end: bash scripts/check_stage.sh runs/v11-hdesnet stage11 last (release checks), then commit.
+# Stage 11 started again from stage 8 (the shipped weights' fp32) with stage 8's recipe, on many more
+# scenes: sets of one scene per frame (v11, halved in sitting 12 to 14 000 frames and scenes, where stage
+# 9's 51 000 frames held about 4600) plus the three smallest older sets, 1 epoch; not shipped.
+# Stage 12 (this script, defined in sitting 13 before it trained) continues stage 11 (its last step's
+# fp32, committed in fdab448) with the same recipe on the v11 sets whole (28 000 scenes: the second
+# halves are new to the network) plus the same three older sets, 1 epoch: more scenes, the one lever
+# that moved the EPFL-like people in stage 11.
+# At the end: bash scripts/check_stage.sh runs/v12-hdesnet stage12 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v11-hdesnet}
-# where the stage starts: stage 8's fp32 weights, committed in 52cdec7 (checkpoints/ now holds stage 10's)
-INIT=${INIT:-$RUNS/stage8_fp32.safetensors}
+RUN=${RUN:-$RUNS/v12-hdesnet}
+# where the stage starts: stage 11's fp32 weights, committed in fdab448 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage11_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 52cdec7:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show fdab448:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
-HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage11   # deterministic from the seeds; only missing frames render
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage12   # deterministic from the seeds; only missing frames render
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
