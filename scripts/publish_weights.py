@@ -24,6 +24,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import tempfile
 from pathlib import Path
@@ -38,16 +39,20 @@ from hdes.engine.evaluate import run_evaluation
 from hdes.metrics import paired_median_difference
 
 LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
+SCORES = Path("runs/scores")
 SELECTION = {"cad60": SynthConfig(preset="cad60", frames=1600, seed=8100, sequence_length=1),
              "epfl": SynthConfig(preset="epfl", frames=1600, seed=8101, sequence_length=1)}
 IOU_DROP_ALLOWED = 0.01  # People IoU, as a fraction
 
 
 def score(weights: Path, data: Path, split: str) -> dict:
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "results.json"
+    """`hdes eval`'s results of `weights` on DATA's `split`, kept in runs/scores/ under the hashes of the
+    weights file and the index: a rerun, or the next stage against the same committed weights, reuses them."""
+    key = hashlib.sha1(Path(weights).read_bytes() + (Path(data) / "index.jsonl").read_bytes() + split.encode())
+    out = SCORES / f"{key.hexdigest()}.json"
+    if not out.is_file():
         run_evaluation(weights, data, split=split, json_out=out, per_person=True)
-        return json.loads(out.read_text())
+    return json.loads(out.read_text())
 
 
 def paired_line(label: str, new: list[float], old: list[float]) -> tuple[float, float]:
