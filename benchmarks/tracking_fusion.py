@@ -8,8 +8,8 @@ robust spreads and biases, measured with --calibrate, become the weights' fusion
 Clips: the demo clip (`hdes demo`: approach scenario, seed 3, 60 frames) and --clips fresh
 CAD-60-like clips (random scenario, seeds --first-seed onwards, never used for training), each run
 through `hdes run` (JSON lines only) with the camera's intrinsics and mounting (height and pitch)
-known, as a robot knows them. `--calibrate` measures on the calibration clips (seeds 9200+, no demo
-clip) and stores each source's "rel_sigma" and "median_rel_bias" in the weights
+known, as a robot knows them (`--pitch-unknown`: the height only). `--calibrate` measures on the
+calibration clips (seeds 9200+, no demo clip) and stores each source's "rel_sigma" and "median_rel_bias" in the weights
 (`hdes.perception.geometry.FusionCalibration`); the reported clips start at 9100. The development
 clips, for choosing settings: `--clips 6 --frames 60 --scenario approach --first-seed 9300 --no-demo`.
 `--clips-dir runs/tracking_clips` keeps the rendered clips, so that a rerun with other weights or
@@ -40,13 +40,15 @@ REPORT_SEED, CALIBRATION_SEED = 9100, 9200  # first seeds of the reported and th
 
 
 def score_clip(config: SynthConfig, predictor: Predictor, clip: Path, out: Path, workers: int,
-               tracker: TrackerConfig = TrackerConfig()) -> PeopleScore:
-    """Renders `config` into `clip` (only the frames missing there) and runs it into `out`."""
+               tracker: TrackerConfig = TrackerConfig(), pitch_known: bool = True) -> PeopleScore:
+    """Renders `config` into `clip` (only the frames missing there) and runs it into `out`; the camera's
+    pitch is given, or fitted from the predicted depth (pitch_known False)."""
     generate(config, clip, workers=workers, progress=False)
     truth = read_index(clip)
     perception = PerceptionConfig(intrinsics=truth[0].intrinsics.as_tuple(),
                                   camera_height_m=truth[0].extra["camera_height_m"],
-                                  camera_pitch_deg=truth[0].extra["camera_pitch_deg"], tracker=tracker)
+                                  camera_pitch_deg=truth[0].extra["camera_pitch_deg"] if pitch_known else None,
+                                  tracker=tracker)
     out.mkdir(parents=True, exist_ok=True)
     run(str(write_clip_video(clip, out / "clip.mp4")), predictor,
         RunConfig(out=out / "run", perception=perception, draw=False))
@@ -72,13 +74,17 @@ def main() -> None:
                              f"calibration clips (seeds {CALIBRATION_SEED}+, no demo clip)")
     parser.add_argument("--accel", type=float, default=TrackerConfig.accel_mps2,
                         help="the tracker's process noise, m/s^2 (default: TrackerConfig's, %(default)s)")
+    parser.add_argument("--pitch-unknown", action="store_true",
+                        help="give the camera's height only: its pitch is fitted from the predicted depth")
     parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--clips-dir", type=Path,
                         help="keep the rendered clips here and reuse them on the next run (default: a temporary folder)")
     args = parser.parse_args()
-    if args.calibrate and (args.first_seed not in (None, CALIBRATION_SEED) or args.scenario != "random"):
-        parser.error(f"--calibrate measures on the calibration clips only (random scenario, seeds {CALIBRATION_SEED}+)")
+    if args.calibrate and (args.first_seed not in (None, CALIBRATION_SEED) or args.scenario != "random"
+                           or args.pitch_unknown):
+        parser.error(f"--calibrate measures on the calibration clips only (random scenario, seeds {CALIBRATION_SEED}+, "
+                     f"the mounting known)")
     if args.calibrate:
         args.first_seed, args.no_demo = CALIBRATION_SEED, True
     args.first_seed = REPORT_SEED if args.first_seed is None else args.first_seed
@@ -91,8 +97,8 @@ def main() -> None:
     sets[f"{args.clips} fresh CAD-60-like clips ({args.scenario}, {args.frames} frames each, seeds {args.first_seed}+)"] = [
         SynthConfig(preset="cad60", frames=args.frames, seed=args.first_seed + i, sequence_length=args.frames,
                     scenario=args.scenario) for i in range(args.clips)]
-    results = {"cpu": cpu_name(), "model": args.model or "shipped", "accel_mps2": args.accel, "note": args.note,
-               "sets": {}}
+    results = {"cpu": cpu_name(), "model": args.model or "shipped", "accel_mps2": args.accel,
+               "pitch": "fitted" if args.pitch_unknown else "given", "note": args.note, "sets": {}}
     tracker = TrackerConfig(accel_mps2=args.accel)
     everything = PeopleScore()
     with tempfile.TemporaryDirectory() as tmp:
@@ -101,7 +107,7 @@ def main() -> None:
             for done, config in enumerate(configs, start=1):
                 clip = f"{config.scenario}-{config.seed}-{config.frames}"
                 score.add(score_clip(config, predictor, (args.clips_dir or Path(tmp)) / clip, Path(tmp) / clip,
-                                     args.workers, tracker))
+                                     args.workers, tracker, pitch_known=not args.pitch_unknown))
                 # after every clip: a run stopped early keeps the clips scored so far
                 results["sets"][name] = {"clips_scored": f"{done} of {len(configs)}", **score.summary()}
                 print(json.dumps({name: results["sets"][name]}), flush=True)
