@@ -97,10 +97,11 @@ def test_speed_path_matches_the_full_resolution_path(synthetic_frames):
         assert len(small) == len(whole)
         for a, b in zip(small, whole):
             assert _iou(a.bbox, b.bbox) >= 0.8 and a.distance_m == pytest.approx(b.distance_m, rel=0.01)
-        # the network's outputs: the full-resolution path finds no person the speed path misses. Its
-        # distances are other estimates: the bilinear upsampling mixes background depth into the
-        # silhouette's edge (-1.4 to +4.8 % against the speed path on frames 0-9 of this clip with the
-        # stage-8 weights, -0.2 to +8.5 % with stage 11's), so they are not compared here
+        # the network's outputs: each person of the full-resolution path is found by the speed path,
+        # at the same distance. The full-resolution path mixes background depth into the silhouette's
+        # edge (bilinear upsampling): -1.4 to +4.8 % against the speed path on frames 0-9 of this clip
+        # with the stage-8 weights, up to +8.5 % with stage 11's and +13.9 % with stage 12's, which
+        # this check held back (docs/TRAINING.md, sitting 13)
         fast, _ = find_people(prediction.depth_m, prediction.person_mask, k, frame_hw=prediction.frame_hw)
         full = predictor.predict(rgb, full_resolution=True)
         assert full.depth_m.shape == rgb.shape[:2]
@@ -108,7 +109,9 @@ def test_speed_path_matches_the_full_resolution_path(synthetic_frames):
         big = [p for p in slow if p.pixels >= 400]
         compared += len(big)
         for person in big:
-            assert max(_iou(f.bbox, person.bbox) for f in fast) >= 0.5
+            match = max(fast, key=lambda f: _iou(f.bbox, person.bbox))
+            assert _iou(match.bbox, person.bbox) >= 0.5
+            assert match.distance_m == pytest.approx(person.distance_m, rel=0.05)
     assert compared >= 1
 
 
