@@ -30,9 +30,9 @@ if [ "$WHICH" = stage9 ] || [ "$WHICH" = all ]; then  # stage 9's new sets (sitt
   synth --out $RUNS/data/v9-robot --preset robot --frames 4000 --width 320 --height 240 --seed 307
 fi
 if [ "$WHICH" != stage8 ] && [ "$WHICH" != stage9 ]; then  # stage 11's (sitting 11): one scene per frame, as the test sets
-  whole=$([ "$WHICH" = stage11 ] && echo 1 || echo 2)  # stage 11 trained on the first halves (sitting 12), stage 12 on all
-  synth --out $RUNS/data/v11-cad60-scenes --preset cad60 --frames $((8000 * whole)) --seed 310 --sequence-length 1
-  synth --out $RUNS/data/v11-epfl-scenes --preset epfl --frames $((4000 * whole)) --width 256 --height 212 --seed 311 --sequence-length 1
-  synth --out $RUNS/data/v11-robot-scenes --preset robot --frames $((2000 * whole)) --width 320 --height 240 --seed 312 --sequence-length 1
+  halves=$([ "$WHICH" = stage11 ] && echo 1 || echo 2)  # of each v11 set: stage 11 trained on the first (sitting 12), stage 12 on both
+  synth --out $RUNS/data/v11-cad60-scenes --preset cad60 --frames $((8000 * halves)) --seed 310 --sequence-length 1
+  synth --out $RUNS/data/v11-epfl-scenes --preset epfl --frames $((4000 * halves)) --width 256 --height 212 --seed 311 --sequence-length 1
+  synth --out $RUNS/data/v11-robot-scenes --preset robot --frames $((2000 * halves)) --width 320 --height 240 --seed 312 --sequence-length 1
 fi
 bash scripts/install_real_photos.sh
