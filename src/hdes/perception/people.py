@@ -96,6 +96,11 @@ class PeopleConfig:
     pair_head_drop_m: float = 0.15
     pair_head_gap_m: float = 0.3
     pair_min_height: float = 0.5
+    # each person's distance is the median depth of its mask without a band this wide along the
+    # outline (a fraction of the image height: the same band at the model's and the frame's
+    # resolution), where the predicted depth blends into the background's; the whole mask when the
+    # band would leave less than a fifth of it. 0: the whole mask
+    edge_band: float = 0.0
 
 
 def split_instances(mask: np.ndarray, depth_m: np.ndarray, k: Intrinsics, config: PeopleConfig = PeopleConfig(),
@@ -276,21 +281,21 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
             ((cols - k.cx) * z / k.fx, (rows - k.cy) * z / k.fy, z)]
     score = (np.bincount(labels, weights=person_prob.ravel(), minlength=count + 1) / np.maximum(area, 1)
              if person_prob is not None else np.ones(count + 1))
-    z_sorted = z[np.lexsort((z, lab))]  # grouped by label, ascending depth within each
-    starts = np.concatenate([[0], np.cumsum(n)[:-1]])
-
-    def quantile(i: int, q: float) -> float:
-        position = starts[i] + q * (n[i] - 1)
-        low = int(position)
-        high = min(low + 1, starts[i] + n[i] - 1)
-        return float(z_sorted[low] + (position - low) * (z_sorted[high] - z_sorted[low]))
+    quantile = _grouped_quantiles(lab, z, count)
+    median = quantile
+    band = round(config.edge_band * h)
+    if band > 0:
+        interior = _interior(instances, band).ravel()[valid]
+        inner = np.bincount(lab[interior], minlength=count + 1)
+        inner_quantile = _grouped_quantiles(lab[interior], z[interior], count)
+        median = lambda i, q: inner_quantile(i, q) if inner[i] >= 0.2 * n[i] else quantile(i, q)  # noqa: E731
 
     measured = []
     for i, box in enumerate(find_objects(instances), start=1):
         if box is None or n[i] == 0:
             continue
         centroid = tuple(float(total[i] / n[i]) for total in sums)
-        distance, nearest = quantile(i, 0.5), quantile(i, 0.05)
+        distance, nearest = median(i, 0.5), quantile(i, 0.05)
         extent_m = max((box[0].stop - box[0].start) * distance / k.fy, (box[1].stop - box[1].start) * distance / k.fx)
         cut = box[0].start == 0 or box[1].start == 0 or box[0].stop == h or box[1].stop == w
         if extent_m < config.min_extent_m and not cut:
@@ -311,6 +316,30 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
         remap[original] = new_id
         people.append(Person(id=new_id, **fields))
     return people, remap[instances]
+
+
+def _grouped_quantiles(labels: np.ndarray, values: np.ndarray, count: int):
+    """quantile(i, q): the q-quantile of values[labels == i] (linear interpolation), for i in 1..count
+    with at least one value; one sort for all labels."""
+    n = np.bincount(labels, minlength=count + 1)
+    ordered = values[np.lexsort((values, labels))]  # grouped by label, ascending within each
+    starts = np.concatenate([[0], np.cumsum(n)[:-1]])
+
+    def quantile(i: int, q: float) -> float:
+        position = starts[i] + q * (n[i] - 1)
+        low = int(position)
+        high = min(low + 1, starts[i] + n[i] - 1)
+        return float(ordered[low] + (position - low) * (ordered[high] - ordered[low]))
+
+    return quantile
+
+
+def _interior(instances: np.ndarray, band: int) -> np.ndarray:
+    """(h, w) bool: instance pixels whose (2 band + 1)-square neighbourhood holds only their own id
+    (the image border does not count as another id)."""
+    ids = instances.astype(np.uint16)
+    kernel = np.ones((2 * band + 1, 2 * band + 1), np.uint8)
+    return (ids > 0) & (cv2.erode(ids, kernel) == ids) & (cv2.dilate(ids, kernel) == ids)
 
 
 def detect_people(predictor, rgb: np.ndarray, *, intrinsics: tuple[float, float, float, float] | None = None,
