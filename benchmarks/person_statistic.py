@@ -1,17 +1,24 @@
-"""Which per-person distance `hdes run` should report, scored against exact ground truth: the
-network's median depth over each person's mask at the model's output size (the speed path) or at
-the frame's size (the prediction upsampled bilinearly, the old path), each with the whole mask or
-without a band along the outline (`PeopleConfig.edge_band`), where depth blends into the background.
+"""How far each person's network distance is off, by the statistic that gives it, scored against
+exact ground truth:
 
-    python benchmarks/person_statistic.py [--model W] [--clips 6] [--frames 60] [--first-seed 9300]
-                                          [--input-size 240x320] [--clips-dir runs/tracking_clips]
+- "reported": the median predicted depth over the person's predicted mask at the model's output
+  size, as `hdes run` reports it (the speed path, before fusion);
+- "frame size": the same with the prediction upsampled bilinearly to the frame first (the old path);
+- "true mask": the median predicted depth (upsampled) over the person's true pixels, as
+  `hdes eval` and the selection sets of scripts/publish_weights.py score it.
 
-The defaults are the development clips of benchmarks/tracking_fusion.py (approach scenario,
-CAD-60-like, seeds 9300+, never used for training or for the reported tables). Each frame's people
-are matched to the true ones by box IoU (Hungarian, IoU >= 0.3); a true person's distance is the
-median of its exact depth over its visible pixels. Reports, per statistic, the median |relative
-error|, the median relative error (bias), the robust spread about it (what is left once the fusion
-calibration divides the bias out) and how far the two paths part for the same statistic.
+    python benchmarks/person_statistic.py [--models shipped,W ...] [--data DIR ...]
+                                          [--clips 6 --frames 60 --first-seed 9300] [--clips-dir runs/tracking_clips]
+
+Frames: rendered sets (--data, any set whose records list their people), or by default the
+development clips of benchmarks/tracking_fusion.py (approach scenario, CAD-60-like, seeds 9300+,
+never used for training or for the reported tables). Each frame's predicted people are matched to
+the true ones by box IoU (Hungarian, IoU >= 0.3); a true person's distance is the median of its
+exact depth over its visible pixels. Per weights and statistic: the people matched, the median
+|relative error|, the median relative error (bias) and the robust spread about it (what is left
+once the fusion calibration divides the bias out); per statistic, each further weights against the
+first on the people both matched: the paired difference of the median |relative error| with its
+95 % bootstrap interval (`hdes.metrics.paired_median_difference`).
 """
 
 from __future__ import annotations
@@ -25,77 +32,89 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from tqdm import tqdm
 
-from hdes.data.format import frame_paths, read_index, read_rgb, write_text
+from hdes.data.format import frame_paths, read_index, read_mask, read_rgb, write_text
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.benchmark import cpu_name
 from hdes.deploy.predictor import Predictor
-from hdes.perception.people import PeopleConfig, find_people
+from hdes.metrics import paired_median_difference
+from hdes.perception.people import find_people
 from hdes.perception.tracking import box_iou
 
-PATHS = ("output size", "frame size")
+STATISTICS = ("reported", "frame size", "true mask")
 
 
-def matched_errors(people, truth, min_iou: float = 0.3) -> dict[int, float]:
-    """True person id -> (predicted - true) / true distance, for the people matched by box IoU."""
-    if not people or not truth:
-        return {}
-    iou = box_iou(np.array([p.bbox for p in people], float), np.array([t.bbox for t in truth], float))
-    return {truth[j].id: (people[i].distance_m - truth[j].distance_m) / truth[j].distance_m
-            for i, j in zip(*linear_sum_assignment(-iou)) if iou[i, j] >= min_iou}
+def frame_errors(predictor: Predictor, root: Path, record) -> dict[str, dict[int, float]]:
+    """statistic -> true person id -> (estimate - truth) / truth, for one frame of the set at root."""
+    paths = frame_paths(root, record.frame)
+    prediction = predictor.predict(read_rgb(paths["rgb"]), intrinsics=record.intrinsics)
+    full = prediction.to_frame()
+    truth = list(record.people or ())
+    true_ids = read_mask(paths["mask"])
+    errors = {name: {} for name in STATISTICS}
+    for name, used in (("reported", prediction), ("frame size", full)):
+        people, _ = find_people(used.depth_m, used.person_mask, record.intrinsics, person_prob=used.person_prob,
+                                frame_hw=used.frame_hw)
+        if not people or not truth:
+            continue
+        iou = box_iou(np.array([p.bbox for p in people], float), np.array([t.bbox for t in truth], float))
+        for i, j in zip(*linear_sum_assignment(-iou)):
+            if iou[i, j] >= 0.3:
+                errors[name][truth[j].id] = people[i].distance_m / truth[j].distance_m - 1
+    for person in truth:
+        depth = full.depth_m[true_ids == person.id]
+        if len(depth):
+            errors["true mask"][person.id] = float(np.median(depth)) / person.distance_m - 1
+    return errors
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", help="default: the shipped weights")
+    parser.add_argument("--models", default="shipped", help="comma-separated weights; 'shipped': the shipped "
+                                                            "ones (default: %(default)s); the first is the baseline")
+    parser.add_argument("--data", type=Path, nargs="+", help="rendered sets (default: the development clips)")
     parser.add_argument("--clips", type=int, default=6)
-    parser.add_argument("--frames", type=int, default=60)
+    parser.add_argument("--frames", type=int, default=60, help="frames per development clip")
     parser.add_argument("--first-seed", type=int, default=9300)
-    parser.add_argument("--input-size", metavar="HxW", help="the network's input (default: the model's)")
-    parser.add_argument("--bands", default="0,0.0167,0.0333",
-                        help="edge bands to compare, fractions of the image height (default: %(default)s: "
-                             "none, one and two pixels of the 60-row output of a 120x160 input)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--workers", type=int, default=2, help="rendering processes")
     parser.add_argument("--clips-dir", type=Path, help="keep the rendered clips here (default: a temporary folder)")
+    parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    input_hw = tuple(int(v) for v in args.input_size.split("x")) if args.input_size else None
-    bands = [float(v) for v in args.bands.split(",")]
-    predictor = Predictor(args.model, threads=args.threads, input_hw=input_hw)
-    errors = {(path, band): {} for path in PATHS for band in bands}  # (clip, frame, person id) -> error
+    models = args.models.split(",")
     with tempfile.TemporaryDirectory() as tmp:
-        for seed in range(args.first_seed, args.first_seed + args.clips):
-            config = SynthConfig(preset="cad60", frames=args.frames, seed=seed, sequence_length=args.frames,
-                                 scenario="approach")
-            clip = (args.clips_dir or Path(tmp)) / f"{config.scenario}-{seed}-{args.frames}"
-            generate(config, clip, workers=args.workers, progress=False)
-            for record in tqdm(read_index(clip), desc=f"clip {seed}"):
-                prediction = predictor.predict(read_rgb(frame_paths(clip, record.frame)["rgb"]),
-                                               intrinsics=record.intrinsics)
-                for path, used in zip(PATHS, (prediction, prediction.to_frame())):
-                    for band in bands:
-                        people, _ = find_people(used.depth_m, used.person_mask, record.intrinsics,
-                                                person_prob=used.person_prob, frame_hw=used.frame_hw,
-                                                config=PeopleConfig(edge_band=band))
-                        for person, error in matched_errors(people, list(record.people or ())).items():
-                            errors[path, band][seed, record.frame, person] = error
-    results = {"cpu": cpu_name(), "model": args.model or "shipped", "input_hw": input_hw or "the model's",
-               "clips": f"{args.clips} approach clips, {args.frames} frames, seeds {args.first_seed}+", "statistics": {}}
-    for band in bands:
-        for path in PATHS:
-            values = np.array(list(errors[path, band].values()))
-            results["statistics"][f"{path}, edge band {band}"] = {
+        sets = args.data
+        if not sets:
+            sets = []
+            for seed in range(args.first_seed, args.first_seed + args.clips):
+                config = SynthConfig(preset="cad60", frames=args.frames, seed=seed, sequence_length=args.frames,
+                                     scenario="approach")
+                sets.append((args.clips_dir or Path(tmp)) / f"{config.scenario}-{seed}-{args.frames}")
+                generate(config, sets[-1], workers=args.workers, progress=False)
+        errors = {}  # model -> statistic -> (set, frame, person id) -> relative error
+        for model in models:
+            predictor = Predictor(None if model == "shipped" else model, threads=args.threads)
+            errors[model] = {name: {} for name in STATISTICS}
+            for root in sets:
+                for record in tqdm(read_index(root), desc=f"{Path(model).name}: {root.name}"):
+                    for name, found in frame_errors(predictor, root, record).items():
+                        errors[model][name].update({(str(root), record.frame, pid): e for pid, e in found.items()})
+    results = {"cpu": cpu_name(), "note": args.note, "sets": [str(s) for s in sets], "models": models,
+               "statistics": {}, "paired": {}}
+    for model in models:
+        for name in STATISTICS:
+            values = np.array(list(errors[model][name].values()))
+            results["statistics"][f"{model}: {name}"] = {
                 "people": len(values), "median_abs_rel": round(float(np.median(np.abs(values))), 4),
                 "median_rel_bias": round(float(np.median(values)), 4),
-                # the spread left once the bias is divided out, as the fusion calibration does
                 "rel_sigma": round(1.4826 * float(np.median(np.abs(values - np.median(values)))), 4)}
-        fast, full = errors[PATHS[0], band], errors[PATHS[1], band]
-        both = sorted(set(fast) & set(full))
-        apart = np.array([(1 + full[key]) / (1 + fast[key]) - 1 for key in both])  # frame size / output size - 1
-        results["statistics"][f"paths apart, edge band {band}"] = {
-            "people": len(both), "median_abs_rel": round(float(np.median(np.abs(apart))), 4),
-            "p95_abs_rel": round(float(np.percentile(np.abs(apart), 95)), 4),
-            "max_abs_rel": round(float(np.abs(apart).max()), 4)}
+    for model in models[1:]:
+        for name in STATISTICS:
+            new, old = errors[model][name], errors[models[0]][name]
+            both = sorted(set(new) & set(old))
+            difference, low, high = paired_median_difference([abs(new[k]) for k in both], [abs(old[k]) for k in both])
+            results["paired"][f"{model} - {models[0]}: {name}"] = {
+                "people": len(both), "difference": round(difference, 4), "interval_95": [round(low, 4), round(high, 4)]}
     print(json.dumps(results, indent=2))
     if args.json:
         write_text(args.json, json.dumps(results, indent=2) + "\n")

@@ -76,29 +76,33 @@ def main() -> None:
                         help="the tracker's process noise, m/s^2 (default: TrackerConfig's, %(default)s)")
     parser.add_argument("--pitch-unknown", action="store_true",
                         help="give the camera's height only: its pitch is fitted from the predicted depth")
+    parser.add_argument("--input-size", metavar="HxW", help="the network's input, as `hdes run --input-size` "
+                                                            "(default: the model's)")
     parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--clips-dir", type=Path,
                         help="keep the rendered clips here and reuse them on the next run (default: a temporary folder)")
     args = parser.parse_args()
     if args.calibrate and (args.first_seed not in (None, CALIBRATION_SEED) or args.scenario != "random"
-                           or args.pitch_unknown):
+                           or args.pitch_unknown or args.input_size):
         parser.error(f"--calibrate measures on the calibration clips only (random scenario, seeds {CALIBRATION_SEED}+, "
-                     f"the mounting known)")
+                     f"the mounting known, the model's input size)")
     if args.calibrate:
         args.first_seed, args.no_demo = CALIBRATION_SEED, True
+    input_hw = tuple(int(v) for v in args.input_size.split("x")) if args.input_size else None
     args.first_seed = REPORT_SEED if args.first_seed is None else args.first_seed
     weights = Path(args.model) if args.model else default_model_path()
     if args.calibrate and weights.suffix != ".safetensors":
         parser.error(f"--calibrate writes into .safetensors weights, not {weights}")
-    predictor = Predictor(weights, threads=args.threads)
+    predictor = Predictor(weights, threads=args.threads, input_hw=input_hw)
     sets = {} if args.no_demo else {"demo clip (approach, 60 frames)": [
         SynthConfig(preset="cad60", frames=60, seed=3, sequence_length=60, scenario="approach")]}
     sets[f"{args.clips} fresh CAD-60-like clips ({args.scenario}, {args.frames} frames each, seeds {args.first_seed}+)"] = [
         SynthConfig(preset="cad60", frames=args.frames, seed=args.first_seed + i, sequence_length=args.frames,
                     scenario=args.scenario) for i in range(args.clips)]
     results = {"cpu": cpu_name(), "model": args.model or "shipped", "accel_mps2": args.accel,
-               "pitch": "fitted" if args.pitch_unknown else "given", "note": args.note, "sets": {}}
+               "pitch": "fitted" if args.pitch_unknown else "given", "input_hw": input_hw or "the model's",
+               "note": args.note, "sets": {}}
     tracker = TrackerConfig(accel_mps2=args.accel)
     everything = PeopleScore()
     with tempfile.TemporaryDirectory() as tmp:

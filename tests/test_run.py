@@ -297,6 +297,21 @@ def test_run_finds_the_person_in_a_synthetic_frame_at_the_right_distance(tmp_pat
         assert stage in captured.err  # --profile: one line per stage that ran
 
 
+def test_a_larger_input_gives_the_masks_and_the_trained_size_gives_the_depth(synthetic_frames):
+    from hdes.perception.perceive import Perception, PerceptionConfig
+
+    rgb, _, _, record = synthetic_frames[0]
+    k = record.intrinsics
+    large, trained = Predictor(input_hw=(240, 320)), Predictor()
+    prediction = Perception(large, PerceptionConfig(intrinsics=k.as_tuple())).predict(rgb)
+    alone, depth = large.predict(rgb, intrinsics=k), trained.predict(rgb, intrinsics=k).depth_m
+    assert prediction.depth_m.shape == alone.depth_m.shape == (2 * depth.shape[0], 2 * depth.shape[1])
+    assert np.array_equal(prediction.person_mask, alone.person_mask)
+    assert np.allclose(prediction.depth_m, cv2.resize(depth, alone.depth_m.shape[::-1], interpolation=cv2.INTER_LINEAR))
+    at_trained = Perception(trained, PerceptionConfig(intrinsics=k.as_tuple())).predict(rgb)
+    assert np.array_equal(at_trained.depth_m, depth)  # no second pass at the trained size
+
+
 def _iou(a, b) -> float:
     ix = max(0, min(a[2], b[2]) - max(a[0], b[0]))
     iy = max(0, min(a[3], b[3]) - max(a[1], b[1]))

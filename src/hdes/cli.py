@@ -354,8 +354,8 @@ def _add_predictor_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, help="inference threads")
     parser.add_argument("--input-size", metavar="HxW",
                         help="network input size (default: the model's, 120x160); larger finds smaller, farther "
-                             "people at a quadratic cost in speed, with less accurate distances (torch weights "
-                             "and dynamic exports)")
+                             "people at a quadratic cost in speed, and the depth then comes from a second pass at "
+                             "the model's size (torch weights and dynamic exports)")
     parser.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels of the frames")
     parser.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics)")
     parser.add_argument("--camera", default=DEFAULT_CAMERA, choices=sorted(CAMERAS),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -40,6 +41,14 @@ class Predictor:
     @property
     def input_hw(self) -> tuple[int, int] | None:
         return self.info.input_hw
+
+    def at_trained_size(self) -> Predictor:
+        """This predictor at the model's own input size, sharing its backend (itself when already)."""
+        if self.info.input_hw == self.backend.info.input_hw:
+            return self
+        twin = copy.copy(self)
+        twin.info = self.backend.info
+        return twin
 
     def predict(self, frames: np.ndarray | list[np.ndarray], *, intrinsics: Intrinsics | None = None,
                 full_resolution: bool = False) -> Prediction | list[Prediction]:

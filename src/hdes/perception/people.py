@@ -96,11 +96,6 @@ class PeopleConfig:
     pair_head_drop_m: float = 0.15
     pair_head_gap_m: float = 0.3
     pair_min_height: float = 0.5
-    # each person's distance is the median depth of its mask without a band this wide along the
-    # outline (a fraction of the image height: the same band at the model's and the frame's
-    # resolution), where the predicted depth blends into the background's; the whole mask when the
-    # band would leave less than a fifth of it. 0: the whole mask
-    edge_band: float = 0.0
 
 
 def split_instances(mask: np.ndarray, depth_m: np.ndarray, k: Intrinsics, config: PeopleConfig = PeopleConfig(),
@@ -282,20 +277,13 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
     score = (np.bincount(labels, weights=person_prob.ravel(), minlength=count + 1) / np.maximum(area, 1)
              if person_prob is not None else np.ones(count + 1))
     quantile = _grouped_quantiles(lab, z, count)
-    median = quantile
-    band = round(config.edge_band * h)
-    if band > 0:
-        interior = _interior(instances, band).ravel()[valid]
-        inner = np.bincount(lab[interior], minlength=count + 1)
-        inner_quantile = _grouped_quantiles(lab[interior], z[interior], count)
-        median = lambda i, q: inner_quantile(i, q) if inner[i] >= 0.2 * n[i] else quantile(i, q)  # noqa: E731
 
     measured = []
     for i, box in enumerate(find_objects(instances), start=1):
         if box is None or n[i] == 0:
             continue
         centroid = tuple(float(total[i] / n[i]) for total in sums)
-        distance, nearest = median(i, 0.5), quantile(i, 0.05)
+        distance, nearest = quantile(i, 0.5), quantile(i, 0.05)
         extent_m = max((box[0].stop - box[0].start) * distance / k.fy, (box[1].stop - box[1].start) * distance / k.fx)
         cut = box[0].start == 0 or box[1].start == 0 or box[0].stop == h or box[1].stop == w
         if extent_m < config.min_extent_m and not cut:
@@ -332,14 +320,6 @@ def _grouped_quantiles(labels: np.ndarray, values: np.ndarray, count: int):
         return float(ordered[low] + (position - low) * (ordered[high] - ordered[low]))
 
     return quantile
-
-
-def _interior(instances: np.ndarray, band: int) -> np.ndarray:
-    """(h, w) bool: instance pixels whose (2 band + 1)-square neighbourhood holds only their own id
-    (the image border does not count as another id)."""
-    ids = instances.astype(np.uint16)
-    kernel = np.ones((2 * band + 1, 2 * band + 1), np.uint8)
-    return (ids > 0) & (cv2.erode(ids, kernel) == ids) & (cv2.dilate(ids, kernel) == ids)
 
 
 def detect_people(predictor, rgb: np.ndarray, *, intrinsics: tuple[float, float, float, float] | None = None,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 
+import cv2
 import numpy as np
 
 from ..cameras import DEFAULT_CAMERA
@@ -72,6 +73,7 @@ class Perception:
                              f"{', '.join(DISTANCE_SOURCES[1:])}, comma separated")
         self._frames = 0
         self.fusion = fusion_calibration(predictor)
+        self._depth_predictor = _trained_size_twin(predictor)
 
     def __call__(self, rgb: np.ndarray, timestamp_s: float) -> Perceived:
         """One (H, W, 3) uint8 frame, taken at timestamp_s (s), in time order."""
@@ -79,12 +81,19 @@ class Perception:
 
     def predict(self, rgb: np.ndarray) -> Prediction:
         """The network's part alone (no state but the camera, fixed by the first frame): `hdes run`
-        runs it in its own thread, a frame ahead of `interpret`."""
+        runs it in its own thread, a frame ahead of `interpret`. At an input larger than the model's
+        trained one, the person mask comes from that input and the depth from the trained size."""
         c = self.config
         if self.intrinsics is None:
             self.intrinsics = intrinsics_for(rgb.shape[1], rgb.shape[0], intrinsics=c.intrinsics,
                                              hfov_deg=c.hfov_deg, camera=c.camera)
-        return self.predictor.predict(rgb, intrinsics=self.intrinsics)
+        prediction = self.predictor.predict(rgb, intrinsics=self.intrinsics)
+        if self._depth_predictor is None:
+            return prediction
+        depth = self._depth_predictor.predict(rgb, intrinsics=self.intrinsics)
+        h, w = prediction.depth_m.shape
+        return replace(prediction, depth_m=cv2.resize(depth.depth_m, (w, h), interpolation=cv2.INTER_LINEAR),
+                       speed_ms={stage: ms + depth.speed_ms[stage] for stage, ms in prediction.speed_ms.items()})
 
     def interpret(self, prediction: Prediction, timestamp_s: float) -> Perceived:
         """People, floor, fused distances and tracks from a prediction of `predict`, in time order."""
@@ -163,6 +172,18 @@ def fusion_calibration(predictor) -> FusionCalibration:
     except ValueError as error:
         where = getattr(predictor, "model_path", None)
         raise ValueError(f"{where}: {error}" if where else str(error)) from None
+
+
+def _trained_size_twin(predictor):
+    """The predictor at its model's trained input size when it runs a larger one, else None.
+
+    A larger input finds smaller people, but its depth is off: on the development clips (stage 8,
+    240x320 for 120x160) the network's person distances 14.2 % against 8.3 %, the fitted floor's
+    pitch 17.5 degrees against 0.8. So the depth then comes from a second pass at the trained size.
+    """
+    trained = predictor.at_trained_size() if hasattr(predictor, "at_trained_size") else predictor
+    ours, theirs = getattr(predictor, "input_hw", None), getattr(trained, "input_hw", None)
+    return trained if ours and theirs and ours[0] * ours[1] > theirs[0] * theirs[1] else None
 
 
 def _renumbered(people: list[Person], instances: np.ndarray) -> tuple[list[Person], np.ndarray]:

@@ -31,6 +31,7 @@ class PeopleScore:
     velocity_errors_mps: list[float] = field(default_factory=list)  # predicted - true, every tracked person
     approach_velocity_errors_mps: list[float] = field(default_factory=list)  # people approaching > 0.3 m/s
     ttc_relative_errors: list[float] = field(default_factory=list)  # approaching; none predicted counts 1.0
+    fitted_pitch_errors_deg: list[float] = field(default_factory=list)  # fitted floor's pitch - true, each frame
 
     def add(self, other: PeopleScore) -> None:
         for name in ("person_frames", "matched", "missed", "false", "id_switches"):
@@ -42,6 +43,7 @@ class PeopleScore:
         self.velocity_errors_mps += other.velocity_errors_mps
         self.approach_velocity_errors_mps += other.approach_velocity_errors_mps
         self.ttc_relative_errors += other.ttc_relative_errors
+        self.fitted_pitch_errors_deg += other.fitted_pitch_errors_deg
 
     @property
     def median_rel(self) -> float | None:
@@ -63,6 +65,7 @@ class PeopleScore:
             "radial_velocity_median_abs_mps": _median_abs(self.velocity_errors_mps),
             "approach_velocity_median_abs_mps": _median_abs(self.approach_velocity_errors_mps),
             "ttc_median_abs_rel": _median_abs(self.ttc_relative_errors), "ttc_frames": len(self.ttc_relative_errors),
+            "fitted_pitch_median_abs_deg": _median_abs(self.fitted_pitch_errors_deg),
         }
 
 
@@ -92,6 +95,9 @@ def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: floa
     for record in records:
         step = record["frame"]
         predicted, gt = record["people"], list(truth[step].people or ())
+        plane, true_pitch = record["ground_plane"], truth[step].extra.get("camera_pitch_deg")
+        if plane is not None and plane["source"] != "given" and true_pitch is not None:
+            score.fitted_pitch_errors_deg.append(plane["pitch_deg"] - true_pitch)
         matches = []
         if predicted and gt:
             iou = box_iou(np.array([p["bbox"] for p in predicted], float), np.array([t.bbox for t in gt], float))
