@@ -195,6 +195,26 @@ def test_tracker_keeps_ids_through_a_crossing_and_a_three_frame_miss():
     assert len(ids["walker"]) == 1 and len(ids["crosser"]) == 1 and ids["walker"] != ids["crosser"]
 
 
+def test_the_scorer_keeps_a_persons_track_while_it_still_overlaps_as_clear_mot_does():
+    from hdes.data.format import FrameRecord, Intrinsics, PersonRecord
+    from hdes.perception.scoring import score_people
+
+    a, b, both = (0, 0, 10, 20), (8, 0, 20, 20), (0, 0, 20, 20)  # the merged blob overlaps b more (0.6 > 0.5)
+
+    def seen(*people):
+        return [{"bbox": list(box), "track_id": track, "distance_sources_m": {"network": 3.0}, "distance_raw_m": 3.0,
+                 "distance_m": 3.0, "distance_sources": ["network"], "radial_velocity_mps": None,
+                 "time_to_contact_s": None} for box, track in people]
+
+    records = [{"frame": i, "people": people} for i, people in
+               enumerate([seen((a, 1), (b, 2)), seen((both, 1)), seen((a, 1), (b, 2))])]
+    truth = [FrameRecord(str(i), "s", 20, 20, Intrinsics(20.0, 20.0, 9.5, 9.5),
+                         (PersonRecord(1, 3.0, (0.0, 0.0, 3.0), 200, a), PersonRecord(2, 3.0, (0.0, 0.0, 3.0), 240, b)))
+             for i in range(3)]
+    score = score_people(records, truth, 0.1)
+    assert (score.id_switches, score.matched, score.missed, score.false) == (0, 5, 1, 0)
+
+
 def test_fusion_weights_by_inverse_variance_and_drops_a_source_far_off():
     from hdes.perception.geometry import FusionCalibration, fuse_distances
 

@@ -85,7 +85,10 @@ def _robust_sigma(values) -> float | None:
 def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: float, min_iou: float = 0.3
                  ) -> PeopleScore:
     """records: `hdes run`'s JSON-lines dicts of one clip, in order; truth: the clip's FrameRecords
-    (same frames, one sequence). Predicted and true people are matched by box IoU (Hungarian)."""
+    (same frames, one sequence). Predicted and true people are matched as CLEAR MOT does (Bernardin
+    and Stiefelhagen, 2008): a true person keeps the track it was matched to last while their boxes
+    still overlap by min_iou, and the rest are matched by box IoU (Hungarian). So a person hidden
+    behind another, whose merged blob continues the other's track, is missed, not switched."""
     score = PeopleScore()
     true_distance: dict[int, dict[int, float]] = defaultdict(dict)  # person id -> frame -> distance
     for step, frame in enumerate(truth):
@@ -95,13 +98,21 @@ def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: floa
     for record in records:
         step = record["frame"]
         predicted, gt = record["people"], list(truth[step].people or ())
-        plane, true_pitch = record["ground_plane"], truth[step].extra.get("camera_pitch_deg")
+        plane, true_pitch = record.get("ground_plane"), truth[step].extra.get("camera_pitch_deg")
         if plane is not None and plane["source"] != "given" and true_pitch is not None:
             score.fitted_pitch_errors_deg.append(plane["pitch_deg"] - true_pitch)
         matches = []
         if predicted and gt:
             iou = box_iou(np.array([p["bbox"] for p in predicted], float), np.array([t.bbox for t in gt], float))
-            matches = [(i, j) for i, j in zip(*linear_sum_assignment(-iou)) if iou[i, j] >= min_iou]
+            track_ids = [p["track_id"] for p in predicted]
+            for j, true in enumerate(gt):
+                kept = last_track.get(true.id)
+                if kept in track_ids and iou[track_ids.index(kept), j] >= min_iou:
+                    matches.append((track_ids.index(kept), j))
+            free_p = [i for i in range(len(predicted)) if i not in {i for i, _ in matches}]
+            free_t = [j for j in range(len(gt)) if j not in {j for _, j in matches}]
+            rest = iou[np.ix_(free_p, free_t)]
+            matches += [(free_p[a], free_t[b]) for a, b in zip(*linear_sum_assignment(-rest)) if rest[a, b] >= min_iou]
         score.person_frames += len(gt)
         score.matched += len(matches)
         score.missed += len(gt) - len(matches)
