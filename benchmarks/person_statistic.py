@@ -18,7 +18,8 @@ exact depth over its visible pixels. Per weights and statistic: the people match
 |relative error|, the median relative error (bias) and the robust spread about it (what is left
 once the fusion calibration divides the bias out); per statistic, each further weights against the
 first on the people both matched: the paired difference of the median |relative error| with its
-95 % bootstrap interval (`hdes.metrics.paired_median_difference`).
+95 % bootstrap interval (`hdes.metrics.paired_median_difference`), people resampled, and scenes
+resampled (the frames of a clip show one scene, so its people are not independent samples).
 """
 
 from __future__ import annotations
@@ -92,11 +93,13 @@ def main() -> None:
                 sets.append((args.clips_dir or Path(tmp)) / f"{config.scenario}-{seed}-{args.frames}")
                 generate(config, sets[-1], workers=args.workers, progress=False)
         errors = {}  # model -> statistic -> (set, frame, person id) -> relative error
+        scene = {}  # (set, frame) -> its scene (the set's sequence): the frames of one clip are not independent
         for model in models:
             predictor = Predictor(None if model == "shipped" else model, threads=args.threads)
             errors[model] = {name: {} for name in STATISTICS}
             for root in sets:
                 for record in tqdm(read_index(root), desc=f"{Path(model).name}: {root.name}"):
+                    scene[str(root), record.frame] = f"{root}/{record.sequence}"
                     for name, found in frame_errors(predictor, root, record).items():
                         errors[model][name].update({(str(root), record.frame, pid): e for pid, e in found.items()})
     results = {"cpu": cpu_name(), "note": args.note, "sets": [str(s) for s in sets], "models": models,
@@ -112,9 +115,14 @@ def main() -> None:
         for name in STATISTICS:
             new, old = errors[model][name], errors[models[0]][name]
             both = sorted(set(new) & set(old))
-            difference, low, high = paired_median_difference([abs(new[k]) for k in both], [abs(old[k]) for k in both])
+            pairs = [abs(new[k]) for k in both], [abs(old[k]) for k in both]
+            difference, low, high = paired_median_difference(*pairs)
+            scenes = [scene[k[:2]] for k in both]
+            _, scene_low, scene_high = paired_median_difference(*pairs, groups=scenes, resamples=1000)
             results["paired"][f"{model} - {models[0]}: {name}"] = {
-                "people": len(both), "difference": round(difference, 4), "interval_95": [round(low, 4), round(high, 4)]}
+                "people": len(both), "scenes": len(set(scenes)), "difference": round(difference, 4),
+                "interval_95": [round(low, 4), round(high, 4)],
+                "interval_95_scenes_resampled": [round(scene_low, 4), round(scene_high, 4)]}
     print(json.dumps(results, indent=2))
     if args.json:
         write_text(args.json, json.dumps(results, indent=2) + "\n")

@@ -3,8 +3,10 @@
 #   bash scripts/check_stage.sh runs/v4-hdesnet stage4 [last|best]
 # 1. publish_weights.py: the latest fp32 weights always; the shipped fp16 weights only if the
 #    candidate passes the selection rule on the two 1600-scene selection sets (see its docstring).
-# 2. If it was published: tests/test_run.py (a single-frame person, the demo clip) must pass with
-#    it, else the shipped weights are restored ("held back").
+# 2. If it was published: its fusion calibration is measured and stored in it (the calibration
+#    clips, benchmarks/tracking_fusion.py --calibrate), then tests/test_run.py (a single-frame person,
+#    the demo clip) must pass with it, else the shipped weights are restored ("held back"). The
+#    calibration comes first: the fused distances the tests check depend on it.
 # 3. Fresh-scene test sets (seeds 9000+) and the real-footage check at the network's input and at
 #    480x640, written to docs/*_STAGE.json and pictures. Real footage is measured, never used to choose.
 # 4. The learning curve (docs/learning_curve_STAGE.png) and the run's log (docs/training_log_STAGE.csv):
@@ -20,6 +22,8 @@ WEIGHTS=$RUN/$CANDIDATE.pt
 
 $PYTHON scripts/publish_weights.py "$RUN" --candidate "$CANDIDATE"
 if ! git diff --quiet -- $SHIPPED; then
+  $PYTHON benchmarks/tracking_fusion.py --calibrate --clips 60 --clips-dir runs/tracking_clips \
+    --json docs/tracking_calibration_$STAGE.json
   if $PYTHON -m pytest -q tests/test_run.py; then
     echo "check_stage: $WEIGHTS is the new shipped model"
   else

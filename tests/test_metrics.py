@@ -116,3 +116,12 @@ def test_paired_median_difference(shift, interval_holds_zero):
 def test_paired_median_difference_needs_pairs():
     with pytest.raises(ValueError, match="two equal, non-empty 1-D arrays"):
         paired_median_difference([0.1, 0.2], [0.1])
+
+
+def test_a_cluster_bootstrap_widens_the_interval_of_correlated_samples():
+    rng = np.random.default_rng(2)
+    scene_a, scene_b = rng.uniform(0.0, 0.2, 20), rng.uniform(0.0, 0.2, 20)
+    a, b = np.repeat(scene_a, 20), np.repeat(scene_b, 20)  # 20 scenes of 20 frames that agree within each
+    _, low, high = paired_median_difference(a, b)
+    _, group_low, group_high = paired_median_difference(a, b, groups=np.repeat(np.arange(20), 20), resamples=500)
+    assert group_high - group_low > 2 * (high - low)

@@ -141,15 +141,28 @@ class Evaluator:
         return results
 
 
-def paired_median_difference(a: np.ndarray, b: np.ndarray, *, resamples: int = 2000, seed: int = 0
+def paired_median_difference(a: np.ndarray, b: np.ndarray, *, groups=None, resamples: int = 2000, seed: int = 0
                              ) -> tuple[float, float, float]:
     """median(a) - median(b) for paired samples (a[i], b[i]: one person scored by two models), and
-    its 95 % bootstrap interval (people resampled with replacement, the pairs kept together)."""
+    its 95 % bootstrap interval (people resampled with replacement, the pairs kept together).
+
+    groups (N,): where samples are not independent (the frames of one clip show one scene), the
+    bootstrap resamples whole groups instead of people (a cluster bootstrap).
+    """
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     if a.shape != b.shape or a.ndim != 1 or len(a) == 0:
         raise ValueError(f"paired samples need two equal, non-empty 1-D arrays, got {a.shape} and {b.shape}")
-    picks = np.random.default_rng(seed).integers(0, len(a), (resamples, len(a)))
-    differences = np.median(a[picks], axis=1) - np.median(b[picks], axis=1)
+    rng = np.random.default_rng(seed)
+    if groups is None:
+        picks = rng.integers(0, len(a), (resamples, len(a)))
+        differences = np.median(a[picks], axis=1) - np.median(b[picks], axis=1)
+    else:
+        _, group = np.unique(np.asarray(groups), return_inverse=True)
+        members = [np.flatnonzero(group == g) for g in range(group.max() + 1)]
+        differences = np.empty(resamples)
+        for i, chosen in enumerate(rng.integers(0, len(members), (resamples, len(members)))):
+            rows = np.concatenate([members[g] for g in chosen])
+            differences[i] = np.median(a[rows]) - np.median(b[rows])
     low, high = np.percentile(differences, [2.5, 97.5])
     return float(np.median(a) - np.median(b)), float(low), float(high)
 
