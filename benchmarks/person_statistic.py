@@ -16,7 +16,8 @@ never used for training or for the reported tables). Each frame's predicted peop
 the true ones by box IoU (Hungarian, IoU >= 0.3); a true person's distance is the median of its
 exact depth over its visible pixels. Per weights and statistic: the people matched, the median
 |relative error|, the median relative error (bias) and the robust spread about it (what is left
-once the fusion calibration divides the bias out); per statistic, each further weights against the
+once the fusion calibration divides the bias out), and the share of frames where the two paths
+part as tests/test_run.py's speed-path check asks them not to; per statistic, each further weights against the
 first on the people both matched: the paired difference of the median |relative error| with its
 95 % bootstrap interval (`hdes.metrics.paired_median_difference`), people resampled, and scenes
 resampled (the frames of a clip show one scene, so its people are not independent samples).
@@ -42,19 +43,25 @@ from hdes.perception.people import find_people
 from hdes.perception.tracking import box_iou
 
 STATISTICS = ("reported", "frame size", "true mask")
+PARTED_MIN_PIXELS, PARTED_BY = 400, 0.05  # the speed-path check of tests/test_run.py
 
 
-def frame_errors(predictor: Predictor, root: Path, record) -> dict[str, dict[int, float]]:
-    """statistic -> true person id -> (estimate - truth) / truth, for one frame of the set at root."""
+def frame_errors(predictor: Predictor, root: Path, record) -> tuple[dict[str, dict[int, float]], bool | None]:
+    """For one frame of the set at root: statistic -> true person id -> (estimate - truth) / truth; and
+    whether the two paths part there as tests/test_run.py checks them (a person of at least
+    PARTED_MIN_PIXELS found at the frame's size without a match at the output size, box IoU >= 0.5,
+    within PARTED_BY), None when the frame has no such person."""
     paths = frame_paths(root, record.frame)
     prediction = predictor.predict(read_rgb(paths["rgb"]), intrinsics=record.intrinsics)
     full = prediction.to_frame()
     truth = list(record.people or ())
     true_ids = read_mask(paths["mask"])
     errors = {name: {} for name in STATISTICS}
+    found = {}
     for name, used in (("reported", prediction), ("frame size", full)):
         people, _ = find_people(used.depth_m, used.person_mask, record.intrinsics, person_prob=used.person_prob,
                                 frame_hw=used.frame_hw)
+        found[name] = people
         if not people or not truth:
             continue
         iou = box_iou(np.array([p.bbox for p in people], float), np.array([t.bbox for t in truth], float))
@@ -65,7 +72,19 @@ def frame_errors(predictor: Predictor, root: Path, record) -> dict[str, dict[int
         depth = full.depth_m[true_ids == person.id]
         if len(depth):
             errors["true mask"][person.id] = float(np.median(depth)) / person.distance_m - 1
-    return errors
+    return errors, _paths_part(found["reported"], found["frame size"])
+
+
+def _paths_part(fast: list, slow: list) -> bool | None:
+    big = [p for p in slow if p.pixels >= PARTED_MIN_PIXELS]
+    if not big:
+        return None
+    if not fast:
+        return True
+    iou = box_iou(np.array([p.bbox for p in big], float), np.array([p.bbox for p in fast], float))
+    match = iou.argmax(axis=1)
+    return any(iou[i, m] < 0.5 or abs(fast[m].distance_m / person.distance_m - 1) > PARTED_BY
+               for i, (person, m) in enumerate(zip(big, match)))
 
 
 def main() -> None:
@@ -94,14 +113,16 @@ def main() -> None:
                 generate(config, sets[-1], workers=args.workers, progress=False)
         errors = {}  # model -> statistic -> (set, frame, person id) -> relative error
         scene = {}  # (set, frame) -> its scene (the set's sequence): the frames of one clip are not independent
+        parted = {model: {} for model in models}  # model -> (set, frame) -> whether the two paths part there
         for model in models:
             predictor = Predictor(None if model == "shipped" else model, threads=args.threads)
             errors[model] = {name: {} for name in STATISTICS}
             for root in sets:
                 for record in tqdm(read_index(root), desc=f"{Path(model).name}: {root.name}"):
                     scene[str(root), record.frame] = f"{root}/{record.sequence}"
-                    for name, found in frame_errors(predictor, root, record).items():
-                        errors[model][name].update({(str(root), record.frame, pid): e for pid, e in found.items()})
+                    found, parted[model][str(root), record.frame] = frame_errors(predictor, root, record)
+                    for name, each in found.items():
+                        errors[model][name].update({(str(root), record.frame, pid): e for pid, e in each.items()})
     results = {"cpu": cpu_name(), "note": args.note, "sets": [str(s) for s in sets], "models": models,
                "statistics": {}, "paired": {}}
     for model in models:
@@ -111,6 +132,9 @@ def main() -> None:
                 "people": len(values), "median_abs_rel": round(float(np.median(np.abs(values))), 4),
                 "median_rel_bias": round(float(np.median(values)), 4),
                 "rel_sigma": round(1.4826 * float(np.median(np.abs(values - np.median(values)))), 4)}
+        checked = [v for v in parted[model].values() if v is not None]
+        results["statistics"][f"{model}: paths part"] = {
+            "frames_checked": len(checked), "share_parted": round(float(np.mean(checked)), 4) if checked else None}
     for model in models[1:]:
         for name in STATISTICS:
             new, old = errors[model][name], errors[models[0]][name]

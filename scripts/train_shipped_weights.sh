@@ -24,30 +24,34 @@
 # Stage 11 started again from stage 8 (the shipped weights' fp32) with stage 8's recipe, on many more
 # scenes: sets of one scene per frame (v11, halved in sitting 12 to 14 000 frames and scenes, where stage
 # 9's 51 000 frames held about 4600) plus the three smallest older sets, 1 epoch; not shipped.
-# Stage 12 (this script, defined in sitting 13 before it trained) continues stage 11 (its last step's
-# fp32, committed in fdab448) with the same recipe on the v11 sets whole (28 000 scenes: the second
-# halves are new to the network) plus the same three older sets, 1 epoch: more scenes, the one lever
-# that moved the EPFL-like people in stage 11.
-# At the end: bash scripts/check_stage.sh runs/v12-hdesnet stage12 last (release checks), then commit.
+# Stage 12 (defined in sitting 13 before it trained) continued stage 11 (its last step's fp32,
+# committed in fdab448) with the same recipe on the v11 sets whole (28 000 scenes: the second halves
+# are new to the network) plus the same three older sets, 1 epoch; not shipped.
+# Stage 13 (this script, defined in sitting 14 before it trained) continues stage 12 (its last step's
+# fp32, committed in e2ef065) with the same recipe on stage 12's sets plus 4000 frames of the
+# approach scenario (v13-cad60-approach: one person walks up to the camera while another crosses,
+# 200 scenes), 1 epoch: stage 12's person distances part between the speed path and the
+# frame-size path on 23 % of the development clips' frames (stage 8: 11 %), at crossings.
+# At the end: bash scripts/check_stage.sh runs/v13-hdesnet stage13 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v12-hdesnet}
-# where the stage starts: stage 11's fp32 weights, committed in fdab448 (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage11_fp32.safetensors}
+RUN=${RUN:-$RUNS/v13-hdesnet}
+# where the stage starts: stage 12's fp32 weights, committed in e2ef065 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage12_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show fdab448:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show e2ef065:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
-HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage12   # deterministic from the seeds; only missing frames render
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage13   # deterministic from the seeds; only missing frames render
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
-    $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes \
+    $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes $RUNS/data/v13-cad60-approach \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
