@@ -8,8 +8,9 @@
   RUN/last.pt with --candidate last), only if it passes the selection rule against the committed
   weights. Both are scored on the same frames with `hdes eval`'s code, so each person is scored
   twice, and a bootstrap over the people (pairs kept together) gives a 95 % interval of the
-  difference of the median person distance errors (`hdes.metrics.paired_median_difference`).
-  The candidate ships if
+  difference of the median person distance errors (`hdes.metrics.paired_median_difference`), whole
+  scenes resampled (since sitting 14: the EPFL-like frames hold 1-5 people each, who are not
+  independent samples). The candidate ships if
   1. over the people of both selection sets pooled, the interval lies wholly below zero;
   2. on neither set does its own interval lie wholly above zero;
   3. its People IoU is at most 1 point lower on either set.
@@ -31,6 +32,7 @@ from pathlib import Path
 
 import torch
 
+from hdes.data.format import read_index
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.predictor import default_model_path
 from hdes.engine.checkpoint import load_checkpoint, save_weights
@@ -48,20 +50,29 @@ IOU_DROP_ALLOWED = 0.01  # People IoU, as a fraction
 def score(weights: Path, data: Path, split: str) -> dict:
     """`hdes eval`'s results of `weights` on DATA's `split`, kept in runs/scores/ under the hashes of the
     weights file and the index: a rerun, or the next stage against the same committed weights, reuses them."""
-    key = hashlib.sha1(Path(weights).read_bytes() + (Path(data) / "index.jsonl").read_bytes() + split.encode())
+    key = hashlib.sha1(Path(weights).read_bytes() + (Path(data) / "index.jsonl").read_bytes() + split.encode()
+                       + b"with each person's frame")  # scores cached before sitting 14 lack it
     out = SCORES / f"{key.hexdigest()}.json"
     if not out.is_file():
         run_evaluation(weights, data, split=split, json_out=out, per_person=True)
     return json.loads(out.read_text())
 
 
-def paired_line(label: str, new: list[float], old: list[float]) -> tuple[float, float]:
+def paired_line(label: str, new: list[float], old: list[float], scenes: list[str]) -> tuple[float, float]:
     """Print the paired difference (candidate - committed) of the median person distance error, each
-    person's relative error in `new` and `old` (N,); returns its 95 % interval (low, high) as fractions."""
-    difference, low, high = paired_median_difference(new, old)
+    person's relative error in `new` and `old` (N,) and the scene each is in (N,); returns its 95 %
+    interval (low, high) as fractions, scenes resampled."""
+    difference, low, high = paired_median_difference(new, old, groups=scenes)
     print(f"paired: candidate - committed person distance error {100 * difference:+.2f} points "
-          f"(95 % bootstrap interval {100 * low:+.2f} to {100 * high:+.2f}) over {len(new)} people on {label}")
+          f"(95 % bootstrap interval {100 * low:+.2f} to {100 * high:+.2f}, {len(set(scenes))} scenes "
+          f"resampled) over {len(new)} people on {label}")
     return low, high
+
+
+def person_scenes(data: Path, results: dict) -> list[str]:
+    """The scene (DATA's sequence) of each person `results` scored, in its order."""
+    sequence = {record.frame: f"{data}/{record.sequence}" for record in read_index(data)}
+    return [sequence[frame] for frame in results["person_frame_each"]]
 
 
 def main() -> None:
@@ -74,7 +85,7 @@ def main() -> None:
     chosen = load_checkpoint(args.run / f"{args.candidate}.pt")
     config = TrainConfig.from_dict(chosen["config"])
     reasons = []
-    pooled = {"candidate": [], "committed": []}
+    pooled = {"candidate": [], "committed": [], "scenes": []}
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"
         save_weights(candidate, chosen)  # fp16, scored as it would ship
@@ -88,16 +99,20 @@ def main() -> None:
             for name, results in (("committed", old), ("candidate", new)):
                 print(f"{name}: person distance error {results['person_distance_rel']:.4f}, "
                       f"People IoU {results['people_iou']:.4f}, RMSE {results['rmse']:.4f} m on {label}")
-            low, _ = paired_line(label, new["person_distance_rel_each"], old["person_distance_rel_each"])
+            scenes = person_scenes(data, new)
+            if scenes != person_scenes(data, old):
+                raise SystemExit(f"{label}: the two scorings list different people; delete {SCORES} and rerun")
+            low, _ = paired_line(label, new["person_distance_rel_each"], old["person_distance_rel_each"], scenes)
             if not decides:
                 continue
             pooled["candidate"].extend(new["person_distance_rel_each"])
             pooled["committed"].extend(old["person_distance_rel_each"])
+            pooled["scenes"].extend(scenes)
             if low > 0:
                 reasons.append(f"its person distance error is worse on {label} (interval wholly above 0)")
             if new["people_iou"] < old["people_iou"] - IOU_DROP_ALLOWED:
                 reasons.append(f"its People IoU is more than {100 * IOU_DROP_ALLOWED:.0f} point lower on {label}")
-    _, high = paired_line("both selection sets pooled", pooled["candidate"], pooled["committed"])
+    _, high = paired_line("both selection sets pooled", pooled["candidate"], pooled["committed"], pooled["scenes"])
     if high >= 0:
         reasons.append("over both selection sets pooled, its interval does not lie wholly below 0")
     if reasons:

@@ -15,6 +15,7 @@ import pytest
 import torch
 
 from hdes.cli import main
+from hdes.data.format import read_index
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.engine.checkpoint import model_from_checkpoint
 from hdes.engine.config import TrainConfig, resolve_recipe
@@ -143,7 +144,8 @@ def test_eval_reproduces_the_metrics_module(synth_set, tmp_path, capsys):
     assert "person_distance_rel_each" not in reported  # only when asked for
     run_evaluation(tmp_path / "run" / "best.pt", synth_set, json_out=tmp_path / "each.json", workers=0, per_person=True)
     each = json.loads((tmp_path / "each.json").read_text())
-    assert len(each["person_distance_rel_each"]) == each["people"] > 0
+    assert len(each["person_distance_rel_each"]) == len(each["person_frame_each"]) == each["people"] > 0
+    assert set(each["person_frame_each"]) <= {record.frame for record in read_index(synth_set)}
     assert np.median(each["person_distance_rel_each"]) == pytest.approx(each["person_distance_rel"])
 
 

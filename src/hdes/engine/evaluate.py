@@ -28,11 +28,13 @@ TABLE_ROWS = (
 )
 
 
-def person_distance_errors(pred_m: torch.Tensor, gt_m: torch.Tensor, instance: torch.Tensor) -> list[tuple[float, float]]:
-    """(|Δ| m, |Δ| / gt) per ground-truth person: medians of predicted and true depth over the
-    person's pixels with valid ground truth. pred_m, gt_m (B, 1, H, W); instance (B, H, W)."""
+def person_distance_errors(pred_m: torch.Tensor, gt_m: torch.Tensor, instance: torch.Tensor
+                           ) -> list[tuple[float, float, int]]:
+    """(|Δ| m, |Δ| / gt, its frame's index in the batch) per ground-truth person: medians of predicted
+    and true depth over the person's pixels with valid ground truth. pred_m, gt_m (B, 1, H, W);
+    instance (B, H, W)."""
     errors = []
-    for pred_i, gt_i, inst_i in zip(pred_m[:, 0], gt_m[:, 0], instance):
+    for item, (pred_i, gt_i, inst_i) in enumerate(zip(pred_m[:, 0], gt_m[:, 0], instance)):
         for pid in inst_i.unique().tolist():
             if pid in (0, 255):
                 continue
@@ -40,7 +42,7 @@ def person_distance_errors(pred_m: torch.Tensor, gt_m: torch.Tensor, instance: t
             if pixels.any():
                 gt_d = gt_i[pixels].median().item()
                 err = abs(pred_i[pixels].median().item() - gt_d)
-                errors.append((err, err / gt_d))
+                errors.append((err, err / gt_d, item))
     return errors
 
 
@@ -63,17 +65,19 @@ def evaluate(model: nn.Module, loader: DataLoader, runtime: Runtime, *, num_clas
              max_depth_m: float = MAX_DEPTH_M, channels_last: bool = False, progress: bool = True,
              per_person: bool = False) -> dict:
     """Metrics over every batch of `loader` (reduced across ranks when distributed); per_person adds
-    "person_distance_rel_each", every ground-truth person's relative distance error in loader order."""
+    "person_distance_rel_each", every ground-truth person's relative distance error in loader order,
+    and "person_frame_each", the frame each of them is in."""
     was_training = model.training
     model.eval()
     evaluator = Evaluator(num_classes=num_classes, max_depth_m=max_depth_m)
-    distances: list[tuple[float, float]] = []
+    distances: list[tuple[float, float, str]] = []  # |error| m, relative, frame
     for batch in tqdm(loader, desc="evaluating", unit="batch", leave=False,
                       disable=True if not (progress and runtime.is_main) else None):
         outputs = metric_outputs(model, batch, runtime.device, channels_last)
         evaluator.update(outputs, batch["depth"], batch["labels"])
         pred = upsample_outputs(outputs, tuple(batch["depth"].shape[-2:]))["depth"].clamp(0, max_depth_m)
-        distances += person_distance_errors(pred, batch["depth"], batch["instance"])
+        distances += [(error, relative, batch["frame"][item]) for error, relative, item in
+                      person_distance_errors(pred, batch["depth"], batch["instance"])]
     model.train(was_training)
     if runtime.distributed:
         evaluator.all_reduce()
@@ -86,6 +90,7 @@ def evaluate(model: nn.Module, loader: DataLoader, runtime: Runtime, *, num_clas
     results["person_distance_rel"] = float(np.median([d[1] for d in distances])) if distances else None
     if per_person:
         results["person_distance_rel_each"] = [d[1] for d in distances]
+        results["person_frame_each"] = [d[2] for d in distances]
     return results
 
 
