@@ -178,8 +178,9 @@ def _trained_size_twin(predictor):
     """The predictor at its model's trained input size when it runs a larger one, else None.
 
     A larger input finds smaller people, but its depth is off: on the development clips (stage 8,
-    240x320 for 120x160) the network's person distances 14.2 % against 8.3 %, the fitted floor's
-    pitch 17.5 degrees against 0.8. So the depth then comes from a second pass at the trained size.
+    240x320 for 120x160, benchmarks/tracking_fusion.py) the network's person distances 14.3 % against
+    8.2 %, the fitted floor's pitch 17.5 degrees against 0.8. So the depth then comes from a second
+    pass at the trained size.
     """
     trained = predictor.at_trained_size() if hasattr(predictor, "at_trained_size") else predictor
     ours, theirs = getattr(predictor, "input_hw", None), getattr(trained, "input_hw", None)

@@ -107,8 +107,9 @@ def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: floa
             track_ids = [p["track_id"] for p in predicted]
             for j, true in enumerate(gt):
                 kept = last_track.get(true.id)
-                if kept in track_ids and iou[track_ids.index(kept), j] >= min_iou:
-                    matches.append((track_ids.index(kept), j))
+                i = track_ids.index(kept) if kept in track_ids else None
+                if i is not None and iou[i, j] >= min_iou and i not in {i for i, _ in matches}:
+                    matches.append((i, j))
             free_p = [i for i in range(len(predicted)) if i not in {i for i, _ in matches}]
             free_t = [j for j in range(len(gt)) if j not in {j for _, j in matches}]
             rest = iou[np.ix_(free_p, free_t)]
