@@ -3,18 +3,19 @@
 # that the stage can start; scripts/train_shipped_weights.sh calls it first. Every set is
 # deterministic from its seed, and a rerun renders only the frames that are missing (about 5 frames/s
 # with 2 workers on a 2-core machine with nothing else running).
-#   bash scripts/render_training_data.sh [stage8|stage9|stage11|stage12|stage13|all]     (default: all)
+#   bash scripts/render_training_data.sh [stage8|stage9|stage11|stage12|stage13|stage14|all]     (default: all)
 # stage8: the shipped weights' sets (about 45 000 frames, 2.5 hours on a fresh machine); stage9: stage 8's
 # plus two (57 000); stage11: the sets of one scene per frame plus the three smallest older sets
 # (27 000, of which v11's 14 000 render in about 45 minutes: a fresh machine renders and trains stage 11 in one sitting);
 # stage12: stage 11's sets with the v11 sets whole (41 000: the second halves of the v11 sets were cut from stage 11);
-# stage13: stage 12's plus 4000 frames of the approach scenario (one person walks up, another crosses; 200 scenes).
+# stage13: stage 12's plus 4000 frames of the approach scenario (one person walks up, another crosses; 200 scenes);
+# stage14: stage 13's plus 8000 more frames of that scenario (400 scenes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
 WHICH=${1:-all}
-case $WHICH in stage8|stage9|stage11|stage12|stage13|all) ;; *) echo "usage: $0 [stage8|stage9|stage11|stage12|stage13|all]" >&2; exit 2;; esac
+case $WHICH in stage8|stage9|stage11|stage12|stage13|stage14|all) ;; *) echo "usage: $0 [stage8|stage9|stage11|stage12|stage13|stage14|all]" >&2; exit 2;; esac
 synth() { $HDES data synth --workers 2 "$@"; }
 # in every stage (stage 3 on): 20-frame sequences of CAD-60-like and EPFL-like scenes, 4-frame randomised ones
 synth --out $RUNS/data/v3-cad60 --preset cad60 --frames 3000 --seed 300
@@ -36,7 +37,10 @@ if [ "$WHICH" != stage8 ] && [ "$WHICH" != stage9 ]; then  # stage 11's (sitting
   synth --out $RUNS/data/v11-epfl-scenes --preset epfl --frames $((4000 * halves)) --width 256 --height 212 --seed 311 --sequence-length 1
   synth --out $RUNS/data/v11-robot-scenes --preset robot --frames $((2000 * halves)) --width 320 --height 240 --seed 312 --sequence-length 1
 fi
-if [ "$WHICH" = stage13 ] || [ "$WHICH" = all ]; then  # stage 13's (sitting 14): crossings, as in the demo and the development clips
+if [ "$WHICH" = stage13 ] || [ "$WHICH" = stage14 ] || [ "$WHICH" = all ]; then  # stage 13's (sitting 14): crossings, as in the demo and the development clips
   synth --out $RUNS/data/v13-cad60-approach --preset cad60 --frames 4000 --seed 313 --scenario approach
+fi
+if [ "$WHICH" = stage14 ] || [ "$WHICH" = all ]; then  # stage 14's (sitting 15): more crossings
+  synth --out $RUNS/data/v14-cad60-approach --preset cad60 --frames 8000 --seed 314 --scenario approach
 fi
 bash scripts/install_real_photos.sh

@@ -27,31 +27,34 @@
 # Stage 12 (defined in sitting 13 before it trained) continued stage 11 (its last step's fp32,
 # committed in fdab448) with the same recipe on the v11 sets whole (28 000 scenes: the second halves
 # are new to the network) plus the same three older sets, 1 epoch; not shipped.
-# Stage 13 (this script, defined in sitting 14 before it trained) continues stage 12 (its last step's
-# fp32, committed in e2ef065) with the same recipe on stage 12's sets plus 4000 frames of the
-# approach scenario (v13-cad60-approach: one person walks up to the camera while another crosses,
-# 200 scenes), 1 epoch: stage 12's person distances part between the speed path and the
-# frame-size path on 23 % of the development clips' frames (stage 8: 11 %), at crossings.
-# At the end: bash scripts/check_stage.sh runs/v13-hdesnet stage13 last (release checks), then commit.
+# Stage 13 (defined in sitting 14 before it trained) continued stage 12 (its last step's fp32,
+# committed in e2ef065) with the same recipe on stage 12's sets plus 4000 frames of the approach
+# scenario (v13-cad60-approach: one person walks up to the camera while another crosses, 200 scenes),
+# 1 epoch; it won the selection sets and was held back by the speed-path check (5.06 % against 5 %).
+# Stage 14 (this script, defined in sitting 15 before it trained) continues stage 13 (its last step's
+# fp32, committed in 7e11a16) with the same recipe on stage 13's sets plus 8000 more frames of the
+# approach scenario (v14-cad60-approach, seed 314, 400 scenes), 1 epoch: the 4000 frames of v13 halved
+# the share of development frames whose two paths part (stage 12 23.1 %, stage 13 17.5 %, stage 8 10.6 %).
+# At the end: bash scripts/check_stage.sh runs/v14-hdesnet stage14 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v13-hdesnet}
-# where the stage starts: stage 12's fp32 weights, committed in e2ef065 (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage12_fp32.safetensors}
+RUN=${RUN:-$RUNS/v14-hdesnet}
+# where the stage starts: stage 13's fp32 weights, committed in 7e11a16 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage13_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show e2ef065:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show 7e11a16:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
-HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage13   # deterministic from the seeds; only missing frames render
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage14   # deterministic from the seeds; only missing frames render
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
-    $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes $RUNS/data/v13-cad60-approach \
+    $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes $RUNS/data/v13-cad60-approach $RUNS/data/v14-cad60-approach \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
