@@ -175,6 +175,12 @@ def fit_ground_plane(depth_m: np.ndarray, k: Intrinsics, *, exclude: np.ndarray 
     return GroundPlane(tuple(float(v) for v in normal), float(normal @ centre), "fitted")
 
 
+def cut_by_bottom_edge(bbox: tuple[int, int, int, int], frame_height: int) -> bool:
+    """Whether a person's box (x0, y0, x1, y1, frame pixels) reaches the image's bottom edge, so
+    that the feet may be out of view."""
+    return bbox[3] >= frame_height - 1
+
+
 def foot_distance(foot_px: tuple[float, float], bbox: tuple[int, int, int, int], plane: GroundPlane,
                   k: Intrinsics, frame_hw: tuple[int, int], floor_depth_m: float | None) -> float | None:
     """Distance (camera z, m) of a person standing on the plane at its lowest mask point.
@@ -183,7 +189,7 @@ def foot_distance(foot_px: tuple[float, float], bbox: tuple[int, int, int, int],
     the image border, or when the floor just below the feet is not where the plane says
     (floor_depth_m: the predicted depth there; None or far off means something hides the feet).
     """
-    if bbox[3] >= frame_hw[0] - 1:
+    if cut_by_bottom_edge(bbox, frame_hw[0]):
         return None
     z = plane.depth_at(*foot_px, k)
     if z is None or floor_depth_m is None:

@@ -10,6 +10,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..data.format import FrameRecord
+from .geometry import cut_by_bottom_edge
 from .tracking import box_iou
 
 #: the distance estimates scored, as named in a person's `distance_sources_m`, then the fused ones
@@ -28,6 +29,8 @@ class PeopleScore:
     relative_errors: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))  # (est - gt) / gt
     # the reported (fused, smoothed) distance's errors by the sources fused into it, e.g. "network+ground_plane"
     by_sources: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    # the same by whether the predicted box reaches the image's bottom edge ("feet out of view": no floor)
+    by_bottom_edge: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     velocity_errors_mps: list[float] = field(default_factory=list)  # predicted - true, every tracked person
     approach_velocity_errors_mps: list[float] = field(default_factory=list)  # people approaching > 0.3 m/s
     ttc_relative_errors: list[float] = field(default_factory=list)  # approaching; none predicted counts 1.0
@@ -40,6 +43,8 @@ class PeopleScore:
             self.relative_errors[name].extend(values)
         for name, values in other.by_sources.items():
             self.by_sources[name].extend(values)
+        for name, values in other.by_bottom_edge.items():
+            self.by_bottom_edge[name].extend(values)
         self.velocity_errors_mps += other.velocity_errors_mps
         self.approach_velocity_errors_mps += other.approach_velocity_errors_mps
         self.ttc_relative_errors += other.ttc_relative_errors
@@ -62,6 +67,9 @@ class PeopleScore:
             "estimates": {name: len(self.relative_errors[name]) for name in DISTANCES},
             "fused_smoothed_by_sources": {name: {"median_abs_rel": _median_abs(values), "person_frames": len(values)}
                                           for name, values in sorted(self.by_sources.items())},
+            "fused_smoothed_by_bottom_edge": {name: {"median_abs_rel": _median_abs(values), "median_rel_bias": _median(values),
+                                                     "person_frames": len(values)}
+                                              for name, values in sorted(self.by_bottom_edge.items())},
             "radial_velocity_median_abs_mps": _median_abs(self.velocity_errors_mps),
             "approach_velocity_median_abs_mps": _median_abs(self.approach_velocity_errors_mps),
             "ttc_median_abs_rel": _median_abs(self.ttc_relative_errors), "ttc_frames": len(self.ttc_relative_errors),
@@ -129,8 +137,10 @@ def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: floa
             for name, value in estimates.items():
                 if value is not None:
                     score.relative_errors[name].append((value - true.distance_m) / true.distance_m)
-            score.by_sources["+".join(person["distance_sources"])].append(
-                (person["distance_m"] - true.distance_m) / true.distance_m)
+            reported_error = (person["distance_m"] - true.distance_m) / true.distance_m
+            score.by_sources["+".join(person["distance_sources"])].append(reported_error)
+            edge = "feet out of view" if cut_by_bottom_edge(person["bbox"], truth[step].height) else "feet in view"
+            score.by_bottom_edge[edge].append(reported_error)
             series = true_distance[true.id]
             if person["radial_velocity_mps"] is None or step - 1 not in series or step + 1 not in series:
                 continue
