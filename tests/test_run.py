@@ -275,6 +275,8 @@ def test_demo_distances_match_ground_truth(demo_run):
     by_edge = result["fused_smoothed_by_bottom_edge"]  # the same person-frames, by whether the feet are in view
     assert set(by_edge) <= {"feet in view", "feet out of view"}
     assert sum(group["person_frames"] for group in by_edge.values()) == score.matched
+    by_distance = result["by_true_distance"]  # and by how far they truly are
+    assert sum(group["person_frames"] for group in by_distance.values()) == score.matched
     records = [json.loads(line) for line in (out / "people.jsonl").read_text().splitlines()]
     walker_tracks = {p["track_id"] for r in records for p in r["people"] if p["track_age_frames"] >= 10}
     assert walker_tracks  # someone was tracked over half the clip

@@ -15,6 +15,10 @@ from .tracking import box_iou
 
 #: the distance estimates scored, as named in a person's `distance_sources_m`, then the fused ones
 DISTANCES = ("network", "ground_plane", "height_prior", "fused", "fused_smoothed")
+#: bounds (m) of the true-distance bins that the network's and the reported errors are split by
+DISTANCE_BINS_M = (1.5, 2.5, 3.5, 5.0)
+_BIN_LABELS = [f"{start:g}-{end:g} m" for start, end in zip((0.0, *DISTANCE_BINS_M), DISTANCE_BINS_M)] + [
+    f">= {DISTANCE_BINS_M[-1]:g} m"]
 
 
 @dataclass
@@ -31,6 +35,8 @@ class PeopleScore:
     by_sources: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     # the same by whether the predicted box reaches the image's bottom edge ("feet out of view": no floor)
     by_bottom_edge: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    # (network error, reported error) of each matched person-frame, by the bin of its true distance
+    by_true_distance: dict[str, list[tuple[float, float]]] = field(default_factory=lambda: defaultdict(list))
     velocity_errors_mps: list[float] = field(default_factory=list)  # predicted - true, every tracked person
     approach_velocity_errors_mps: list[float] = field(default_factory=list)  # people approaching > 0.3 m/s
     ttc_relative_errors: list[float] = field(default_factory=list)  # approaching; none predicted counts 1.0
@@ -45,6 +51,8 @@ class PeopleScore:
             self.by_sources[name].extend(values)
         for name, values in other.by_bottom_edge.items():
             self.by_bottom_edge[name].extend(values)
+        for name, values in other.by_true_distance.items():
+            self.by_true_distance[name].extend(values)
         self.velocity_errors_mps += other.velocity_errors_mps
         self.approach_velocity_errors_mps += other.approach_velocity_errors_mps
         self.ttc_relative_errors += other.ttc_relative_errors
@@ -70,11 +78,19 @@ class PeopleScore:
             "fused_smoothed_by_bottom_edge": {name: {"median_abs_rel": _median_abs(values), "median_rel_bias": _median(values),
                                                      "person_frames": len(values)}
                                               for name, values in sorted(self.by_bottom_edge.items())},
+            "by_true_distance": {name: {"person_frames": len(pairs), "network_median_abs_rel": _median_abs([n for n, _ in pairs]),
+                                        "fused_smoothed_median_abs_rel": _median_abs([r for _, r in pairs])}
+                                 for name, pairs in sorted(self.by_true_distance.items(), key=lambda item: _BIN_LABELS.index(item[0]))},
             "radial_velocity_median_abs_mps": _median_abs(self.velocity_errors_mps),
             "approach_velocity_median_abs_mps": _median_abs(self.approach_velocity_errors_mps),
             "ttc_median_abs_rel": _median_abs(self.ttc_relative_errors), "ttc_frames": len(self.ttc_relative_errors),
             "fitted_pitch_median_abs_deg": _median_abs(self.fitted_pitch_errors_deg),
         }
+
+
+def _distance_bin(distance_m: float) -> str:
+    """The label of the bin of DISTANCE_BINS_M that a true distance (m) falls in, e.g. "1.5-2.5 m"."""
+    return _BIN_LABELS[int(np.searchsorted(DISTANCE_BINS_M, distance_m, side="right"))]
 
 
 def _median(values) -> float | None:
@@ -141,6 +157,8 @@ def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: floa
             score.by_sources["+".join(person["distance_sources"])].append(reported_error)
             edge = "feet out of view" if cut_by_bottom_edge(person["bbox"], truth[step].height) else "feet in view"
             score.by_bottom_edge[edge].append(reported_error)
+            network_error = (person["distance_sources_m"]["network"] - true.distance_m) / true.distance_m
+            score.by_true_distance[_distance_bin(true.distance_m)].append((network_error, reported_error))
             series = true_distance[true.id]
             if person["radial_velocity_mps"] is None or step - 1 not in series or step + 1 not in series:
                 continue
