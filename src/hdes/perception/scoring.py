@@ -45,14 +45,10 @@ class PeopleScore:
     def add(self, other: PeopleScore) -> None:
         for name in ("person_frames", "matched", "missed", "false", "id_switches"):
             setattr(self, name, getattr(self, name) + getattr(other, name))
-        for name, values in other.relative_errors.items():
-            self.relative_errors[name].extend(values)
-        for name, values in other.by_sources.items():
-            self.by_sources[name].extend(values)
-        for name, values in other.by_bottom_edge.items():
-            self.by_bottom_edge[name].extend(values)
-        for name, values in other.by_true_distance.items():
-            self.by_true_distance[name].extend(values)
+        for mine, theirs in ((self.relative_errors, other.relative_errors), (self.by_sources, other.by_sources),
+                             (self.by_bottom_edge, other.by_bottom_edge), (self.by_true_distance, other.by_true_distance)):
+            for name, values in theirs.items():
+                mine[name].extend(values)
         self.velocity_errors_mps += other.velocity_errors_mps
         self.approach_velocity_errors_mps += other.approach_velocity_errors_mps
         self.ttc_relative_errors += other.ttc_relative_errors
@@ -78,9 +74,9 @@ class PeopleScore:
             "fused_smoothed_by_bottom_edge": {name: {"median_abs_rel": _median_abs(values), "median_rel_bias": _median(values),
                                                      "person_frames": len(values)}
                                               for name, values in sorted(self.by_bottom_edge.items())},
-            "by_true_distance": {name: {"person_frames": len(pairs), "network_median_abs_rel": _median_abs([n for n, _ in pairs]),
-                                        "fused_smoothed_median_abs_rel": _median_abs([r for _, r in pairs])}
-                                 for name, pairs in sorted(self.by_true_distance.items(), key=lambda item: _BIN_LABELS.index(item[0]))},
+            "by_true_distance": {label: {"person_frames": len(pairs), "network_median_abs_rel": _median_abs([n for n, _ in pairs]),
+                                         "fused_smoothed_median_abs_rel": _median_abs([r for _, r in pairs])}
+                                 for label in _BIN_LABELS if (pairs := self.by_true_distance.get(label))},
             "radial_velocity_median_abs_mps": _median_abs(self.velocity_errors_mps),
             "approach_velocity_median_abs_mps": _median_abs(self.approach_velocity_errors_mps),
             "ttc_median_abs_rel": _median_abs(self.ttc_relative_errors), "ttc_frames": len(self.ttc_relative_errors),
@@ -150,15 +146,15 @@ def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: floa
                 last_track[true.id] = person["track_id"]
             estimates = {**person["distance_sources_m"], "fused": person["distance_raw_m"],
                          "fused_smoothed": person["distance_m"]}
-            for name, value in estimates.items():
-                if value is not None:
-                    score.relative_errors[name].append((value - true.distance_m) / true.distance_m)
-            reported_error = (person["distance_m"] - true.distance_m) / true.distance_m
+            errors = {name: (value - true.distance_m) / true.distance_m
+                      for name, value in estimates.items() if value is not None}
+            for name, error in errors.items():
+                score.relative_errors[name].append(error)
+            reported_error = errors["fused_smoothed"]
             score.by_sources["+".join(person["distance_sources"])].append(reported_error)
             edge = "feet out of view" if cut_by_bottom_edge(person["bbox"], truth[step].height) else "feet in view"
             score.by_bottom_edge[edge].append(reported_error)
-            network_error = (person["distance_sources_m"]["network"] - true.distance_m) / true.distance_m
-            score.by_true_distance[_distance_bin(true.distance_m)].append((network_error, reported_error))
+            score.by_true_distance[_distance_bin(true.distance_m)].append((errors["network"], reported_error))
             series = true_distance[true.id]
             if person["radial_velocity_mps"] is None or step - 1 not in series or step + 1 not in series:
                 continue
