@@ -31,30 +31,34 @@
 # committed in e2ef065) with the same recipe on stage 12's sets plus 4000 frames of the approach
 # scenario (v13-cad60-approach: one person walks up to the camera while another crosses, 200 scenes),
 # 1 epoch; it won the selection sets and was held back by the speed-path check (5.06 % against 5 %).
-# Stage 14 (this script, defined in sitting 15 before it trained) continues stage 13 (its last step's
-# fp32, committed in 7e11a16) with the same recipe on stage 13's sets plus 8000 more frames of the
-# approach scenario (v14-cad60-approach, seed 314, 400 scenes), 1 epoch: the 4000 frames of v13 halved
-# the share of development frames whose two paths part (stage 12 23.1 %, stage 13 17.5 %, stage 8 10.6 %).
-# At the end: bash scripts/check_stage.sh runs/v14-hdesnet stage14 last (release checks), then commit.
+# Stage 14 (defined in sitting 15 before it trained) continued stage 13 (its last step's fp32,
+# committed in 7e11a16) with the same recipe on stage 13's sets plus 8000 more frames of the
+# approach scenario (v14-cad60-approach, seed 314, 400 scenes), 1 epoch.
+# Stage 15 (this script, defined in sitting 16 before it trained) continues stage 14 (its last step's
+# fp32, committed in 0e993d4) with the same recipe on people near the camera: 6000 CAD-60-like frames
+# with people 0.4-2.5 m away, often cut by the bottom edge (v15-cad60-near, seed 315, 1200 scenes; the
+# older CAD-60-like sets hold 1.0-4.5 m only, and people nearer than 1.5 m read 15 % off), with the
+# first halves of the v11 sets and v13's crossings as replay (24 000 frames), 1 epoch.
+# At the end: bash scripts/check_stage.sh runs/v15-hdesnet stage15 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v14-hdesnet}
-# where the stage starts: stage 13's fp32 weights, committed in 7e11a16 (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage13_fp32.safetensors}
+RUN=${RUN:-$RUNS/v15-hdesnet}
+# where the stage starts: stage 14's fp32 weights, committed in 0e993d4 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage14_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 7e11a16:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show 0e993d4:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
-HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage14   # deterministic from the seeds; only missing frames render
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage15   # deterministic from the seeds; only missing frames render
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
-  $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v3-cad60 --mix-data $RUNS/data/v2-train $RUNS/data/v3-epfl \
-    $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes $RUNS/data/v13-cad60-approach $RUNS/data/v14-cad60-approach \
+  $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v15-cad60-near \
+    --mix-data $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes $RUNS/data/v13-cad60-approach \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \

@@ -113,6 +113,19 @@ def test_killed_run_resumes_to_the_same_dataset(tmp_path):
     assert a == b  # stale temp files of the killed frame are gone too
 
 
+def test_person_distance_puts_people_near_the_camera(tmp_path, capsys):
+    out = tmp_path / "near"
+    near = SynthConfig(frames=6, seed=9, person_distance_m=(0.4, 1.2), **SMALL)
+    generate(near, out, progress=False)
+    distances = [p.distance_m for r in read_index(out) for p in r.people]
+    assert len(distances) == 6 and max(distances) < 1.5 and min(distances) < 1.0  # cad60's own range: 1.0-4.5
+    assert generate(near, out, progress=False) == 0  # the option reads back from dataset.json as it was written
+    with pytest.raises(ValueError, match="other options"):
+        generate(SynthConfig(frames=6, seed=9, person_distance_m=(0.5, 1.2), **SMALL), out, progress=False)
+    assert main(["data", "synth", "--out", str(tmp_path / "bad"), "--person-distance", "2", "1"]) != 0
+    assert "0.35 <= MIN < MAX" in capsys.readouterr().err and not (tmp_path / "bad").exists()
+
+
 def test_folder_from_before_an_option_existed_is_accepted(tmp_path):
     import json
 

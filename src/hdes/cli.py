@@ -49,7 +49,8 @@ def _data_synth(args: argparse.Namespace) -> int:
     config = SynthConfig(preset=args.preset, frames=args.frames, start=args.start, seed=args.seed,
                          width=args.width, height=args.height, min_people=args.min_people,
                          max_people=args.max_people, clean_depth=args.clean_depth,
-                         sequence_length=args.sequence_length, scenario=args.scenario, randomize=args.randomize)
+                         sequence_length=args.sequence_length, scenario=args.scenario, randomize=args.randomize,
+                         person_distance_m=args.person_distance)
     rendered = generate(config, args.out, workers=args.workers, split_by=args.split_by)
     print(f"{args.out}: {rendered} frames rendered, {config.frames - rendered} already there")
     return 0
@@ -546,6 +547,9 @@ def _add_data_commands(commands) -> None:
                             "from 0.4 m, cut by the border, crouching and lying, camera effects")
     synth.add_argument("--scenario", default="random", choices=list(SCENARIOS),
                        help="random, or approach: one person walks up to the camera, another crosses")
+    synth.add_argument("--person-distance", type=float, nargs=2, metavar=("MIN", "MAX"),
+                       help="people's distance from the camera in metres, from 0.35 (default: the preset's; "
+                            "cad60 1.0-4.5). Near ranges put people cut by the bottom edge in view")
     synth.add_argument("--split-by", default="sequence", choices=["sequence", "frame"],
                        help="9:1 train/test split unit (default: %(default)s, leak-free)")
     synth.set_defaults(handler=_data_synth)
