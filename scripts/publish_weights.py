@@ -89,7 +89,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"
         save_weights(candidate, chosen)  # fp16, scored as it would ship
-        sets = [(f"{config.data} ({config.val_split}, reported only)", Path(config.data), config.val_split, False)]
+        sets = []
+        if (Path(config.data) / "index.jsonl").is_file():  # absent on a fresh machine that did not train the run
+            sets.append((f"{config.data} ({config.val_split}, reported only)", Path(config.data), config.val_split,
+                         False))
+        else:
+            print(f"{config.data}: not on this machine; its validation split (reported only) is skipped")
         for name, synth in SELECTION.items():
             selection = Path(f"runs/selection{synth.frames}-{name}-scenes")
             generate(synth, selection, workers=2)

@@ -84,7 +84,7 @@ def test_a_person_broken_at_the_waist_stays_one_person():
 
 def test_speed_path_matches_the_full_resolution_path(synthetic_frames):
     predictor = Predictor()
-    compared = 0
+    errors = {"speed path": [], "full path": []}  # each compared person's |distance / true distance - 1|
     for rgb, depth, instances, record in synthetic_frames:
         k = record.intrinsics
         prediction = predictor.predict(rgb)
@@ -97,22 +97,26 @@ def test_speed_path_matches_the_full_resolution_path(synthetic_frames):
         assert len(small) == len(whole)
         for a, b in zip(small, whole):
             assert _iou(a.bbox, b.bbox) >= 0.8 and a.distance_m == pytest.approx(b.distance_m, rel=0.01)
-        # the network's outputs: each person of the full-resolution path is found by the speed path,
-        # at the same distance. The full-resolution path mixes background depth into the silhouette's
-        # edge (bilinear upsampling): -1.4 to +4.8 % against the speed path on frames 0-9 of this clip
-        # with the stage-8 weights, up to +8.5 % with stage 11's and +13.9 % with stage 12's, which
-        # this check held back (docs/TRAINING.md, sitting 13)
+        # the network's outputs: each person of the full-resolution path is found by the speed path, and
+        # the speed path's distances are as near the truth as the full path's (mean error, within 1 point).
+        # Until sitting 16 the two had to agree within 5 %; but bilinear upsampling mixes the depth on
+        # either side of an edge, so on frame 6 (two people crossing) stage 14's paths read 3.09 and 3.29 m
+        # for a person 3.19 m away, and stage 8's parted by up to 7.6 % on 30 frames of three clips
+        # (benchmarks/speed_path_agreement.py; docs/TRAINING.md, sitting 16)
         fast, _ = find_people(prediction.depth_m, prediction.person_mask, k, frame_hw=prediction.frame_hw)
         full = predictor.predict(rgb, full_resolution=True)
         assert full.depth_m.shape == rgb.shape[:2]
-        slow, _ = find_people(full.depth_m, full.person_mask, k)
-        big = [p for p in slow if p.pixels >= 400]
-        compared += len(big)
-        for person in big:
+        slow, slow_instances = find_people(full.depth_m, full.person_mask, k)
+        true_m = {p.id: p.distance_m for p in record.people}
+        for person in [p for p in slow if p.pixels >= 400]:
             match = max(fast, key=lambda f: _iou(f.bbox, person.bbox))
             assert _iou(match.bbox, person.bbox) >= 0.5
-            assert match.distance_m == pytest.approx(person.distance_m, rel=0.05)
-    assert compared >= 1
+            covered = instances[(slow_instances == person.id) & (instances > 0)]  # the true people under it
+            true_id = np.bincount(covered).argmax()
+            errors["speed path"].append(abs(match.distance_m / true_m[true_id] - 1))
+            errors["full path"].append(abs(person.distance_m / true_m[true_id] - 1))
+    assert len(errors["speed path"]) >= 1
+    assert np.mean(errors["speed path"]) <= np.mean(errors["full path"]) + 0.01
 
 
 def test_ground_plane_distance_is_exact_on_clean_depth(synthetic_frames):
