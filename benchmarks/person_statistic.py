@@ -17,8 +17,8 @@ the true ones by box IoU (Hungarian, IoU >= 0.3); a true person's distance is th
 exact depth over its visible pixels. Per weights and statistic: the people matched, the median
 |relative error|, the median relative error (bias) and the robust spread about it (what is left
 once the fusion calibration divides the bias out), and the share of frames where the two paths
-part as tests/test_run.py's speed-path check asks them not to; per statistic, each further weights against the
-first on the people both matched: the paired difference of the median |relative error| with its
+part by more than 5 % (tests/test_run.py's speed-path check until sitting 16); per statistic, each
+further weights against the first on the people both matched: the paired difference of the median |relative error| with its
 95 % bootstrap interval (`hdes.metrics.paired_median_difference`), people resampled, and scenes
 resampled (the frames of a clip show one scene, so its people are not independent samples).
 """
@@ -43,13 +43,13 @@ from hdes.perception.people import find_people
 from hdes.perception.tracking import box_iou
 
 STATISTICS = ("reported", "frame size", "true mask")
-PARTED_MIN_PIXELS, PARTED_BY = 400, 0.05  # the speed-path check of tests/test_run.py
+PARTED_MIN_PIXELS, PARTED_BY = 400, 0.05  # the speed-path check of tests/test_run.py until sitting 16
 
 
 def frame_errors(predictor: Predictor, root: Path, record) -> tuple[dict[str, dict[int, float]], bool | None]:
     """For one frame of the set at root: statistic -> true person id -> (estimate - truth) / truth; and
-    whether the two paths part there as tests/test_run.py checks them (a person of at least
-    PARTED_MIN_PIXELS found at the frame's size without a match at the output size, box IoU >= 0.5,
+    whether the two paths part there as tests/test_run.py checked them until sitting 16 (a person of at
+    least PARTED_MIN_PIXELS found at the frame's size without a match at the output size, box IoU >= 0.5,
     within PARTED_BY), None when the frame has no such person."""
     paths = frame_paths(root, record.frame)
     prediction = predictor.predict(read_rgb(paths["rgb"]), intrinsics=record.intrinsics)

@@ -101,8 +101,8 @@ def test_speed_path_matches_the_full_resolution_path(synthetic_frames):
         # the speed path's distances are as near the truth as the full path's (mean error, within 1 point).
         # Until sitting 16 the two had to agree within 5 %; but bilinear upsampling mixes the depth on
         # either side of an edge, so on frame 6 (two people crossing) stage 14's paths read 3.09 and 3.29 m
-        # for a person 3.19 m away, and stage 8's parted by up to 7.6 % on 30 frames of three clips
-        # (benchmarks/speed_path_agreement.py; docs/TRAINING.md, sitting 16)
+        # for a person 3.19 m away, while over the 360 development frames of benchmarks/person_statistic.py
+        # its paths part on 8.1 % of them and stage 8's on 10.6 % (docs/TRAINING.md, sitting 16)
         fast, _ = find_people(prediction.depth_m, prediction.person_mask, k, frame_hw=prediction.frame_hw)
         full = predictor.predict(rgb, full_resolution=True)
         assert full.depth_m.shape == rgb.shape[:2]
