@@ -11,14 +11,16 @@
   difference of the median person distance errors (`hdes.metrics.paired_median_difference`), whole
   scenes resampled (since sitting 14: the EPFL-like frames hold 1-5 people each, who are not
   independent samples). The candidate ships if
-  1. over the people of both selection sets pooled, the interval lies wholly below zero;
-  2. on neither set does its own interval lie wholly above zero;
-  3. its People IoU is at most 1 point lower on either set.
-  The selection sets: 1600 fresh CAD-60-like and 1600 EPFL-like scenes at native resolution, one
-  scene per frame (seeds 8100 and 8101; the model card's test sets use seeds 9000+, so they never
-  choose the weights). The rule and the sets were fixed in sitting 13, before stage 11 or any
-  later stage was scored on them: the 400-scene sets used up to stage 11 (seeds 8000 and 8001)
-  gave intervals about ±0.7 points wide, wider than the differences between stages 8-11.
+  1. over the people of all selection sets pooled, the interval lies wholly below zero;
+  2. on no set does its own interval lie wholly above zero;
+  3. its People IoU is at most 1 point lower on any set.
+  The selection sets: 1600 fresh CAD-60-like, 1600 EPFL-like and (since sitting 16, before stage 16)
+  1600 robot-camera scenes at native resolution, one scene per frame (seeds 8100, 8101 and 8102; the
+  model card's test sets use seeds 9000+, so they never choose the weights). The rule and the first
+  two sets were fixed in sitting 13, before stage 11 or any later stage was scored on them: the
+  400-scene sets used up to stage 11 (seeds 8000 and 8001) gave intervals about ±0.7 points wide,
+  wider than the differences between stages 8-11. The robot set was added after stage 15 won the
+  first two and lost the cross-camera target (1.64x): the rule now sees the camera that target is about.
   RUN's own validation split is scored and printed too, but does not decide.
 """
 
@@ -43,7 +45,8 @@ from hdes.metrics import paired_median_difference
 LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
 SCORES = Path("runs/scores")
 SELECTION = {"cad60": SynthConfig(preset="cad60", frames=1600, seed=8100, sequence_length=1),
-             "epfl": SynthConfig(preset="epfl", frames=1600, seed=8101, sequence_length=1)}
+             "epfl": SynthConfig(preset="epfl", frames=1600, seed=8101, sequence_length=1),
+             "robot": SynthConfig(preset="robot", frames=1600, seed=8102, sequence_length=1)}
 IOU_DROP_ALLOWED = 0.01  # People IoU, as a fraction
 
 
@@ -117,9 +120,9 @@ def main() -> None:
                 reasons.append(f"its person distance error is worse on {label} (interval wholly above 0)")
             if new["people_iou"] < old["people_iou"] - IOU_DROP_ALLOWED:
                 reasons.append(f"its People IoU is more than {100 * IOU_DROP_ALLOWED:.0f} point lower on {label}")
-    _, high = paired_line("both selection sets pooled", pooled["candidate"], pooled["committed"], pooled["scenes"])
+    _, high = paired_line("all selection sets pooled", pooled["candidate"], pooled["committed"], pooled["scenes"])
     if high >= 0:
-        reasons.append("over both selection sets pooled, its interval does not lie wholly below 0")
+        reasons.append("over all selection sets pooled, its interval does not lie wholly below 0")
     if reasons:
         print("the committed weights stay: " + "; ".join(reasons))
     else:

@@ -34,31 +34,37 @@
 # Stage 14 (defined in sitting 15 before it trained) continued stage 13 (its last step's fp32,
 # committed in 7e11a16) with the same recipe on stage 13's sets plus 8000 more frames of the
 # approach scenario (v14-cad60-approach, seed 314, 400 scenes), 1 epoch.
-# Stage 15 (this script, defined in sitting 16 before it trained) continues stage 14 (its last step's
-# fp32, committed in 0e993d4) with the same recipe on people near the camera: 6000 CAD-60-like frames
-# with people 0.4-2.5 m away, often cut by the bottom edge (v15-cad60-near, seed 315, 1200 scenes; the
-# older CAD-60-like sets hold 1.0-4.5 m only, and people nearer than 1.5 m read 15 % off), with the
-# first halves of the v11 sets and v13's crossings as replay (24 000 frames), 1 epoch.
-# At the end: bash scripts/check_stage.sh runs/v15-hdesnet stage15 last (release checks), then commit.
+# Stage 15 (defined in sitting 16 before it trained) continued stage 14 (its last step's fp32,
+# committed in 0e993d4) with the same recipe on people near the camera: 6000 CAD-60-like frames
+# with people 0.4-2.5 m away (v15-cad60-near, seed 315, 1200 scenes), with the first halves of the
+# v11 sets and v13's crossings as replay (24 000 frames), 1 epoch; shipped, and it lost the
+# cross-camera target (1.64x) with half of stage 14's robot-camera frames.
+# Stage 16 (this script, defined at the end of sitting 16 before it trains) continues stage 15 (its
+# last step's fp32, committed in 105c66d) with the same recipe on v15-cad60-near plus the same for
+# the robot camera (v16-robot-near: 4000 frames, people 0.4-2.5 m away, seed 316, 800 scenes), with
+# the v11 sets whole (16 000 / 8000 / 4000) and v13's crossings as replay (42 000 frames), 1 epoch.
+# It is judged on three selection sets, the robot camera's added (scripts/publish_weights.py).
+# At the end: bash scripts/check_stage.sh runs/v16-hdesnet stage16 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v15-hdesnet}
-# where the stage starts: stage 14's fp32 weights, committed in 0e993d4 (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage14_fp32.safetensors}
+RUN=${RUN:-$RUNS/v16-hdesnet}
+# where the stage starts: stage 15's fp32 weights, committed in 105c66d (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage15_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 0e993d4:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show 105c66d:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
-HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage15   # deterministic from the seeds; only missing frames render
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage16   # deterministic from the seeds; only missing frames render
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v15-cad60-near \
-    --mix-data $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes $RUNS/data/v13-cad60-approach \
+    --mix-data $RUNS/data/v16-robot-near $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes \
+    $RUNS/data/v13-cad60-approach \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
