@@ -18,9 +18,9 @@ exact depth over its visible pixels. Per weights and statistic: the people match
 |relative error|, the median relative error (bias) and the robust spread about it (what is left
 once the fusion calibration divides the bias out), and the share of frames where the two paths
 part by more than 5 % (tests/test_run.py's speed-path check until sitting 16); per statistic, each
-further weights against the first on the people both matched: the paired difference of the median |relative error| with its
-95 % bootstrap interval (`hdes.metrics.paired_median_difference`), people resampled, and scenes
-resampled (the frames of a clip show one scene, so its people are not independent samples).
+further weights against the first on the people both matched: the paired difference of the median
+|relative error| with its 95 % bootstrap interval (`hdes.metrics.paired_median_difference`), people
+resampled, and scenes resampled (the frames of a clip show one scene, so its people are not independent samples).
 """
 
 from __future__ import annotations

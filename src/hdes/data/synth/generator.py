@@ -35,6 +35,8 @@ VARIED_STATIONARY = STATIONARY + ("crouch", "lie")
 ROOM_KINDS = ("room", "lab", "corridor")
 WALK_SPEED_M_S = (0.6, 1.4)
 STRIDE_M = 1.3  # distance of one gait cycle
+NEAREST_PERSON_M = 0.35  # how close to the camera people may stand with --randomize or --person-distance
+NEAR_SENSOR_MIN_M = 0.3  # the depth sensor's nearest reading then
 
 
 @dataclass(frozen=True)
@@ -51,7 +53,8 @@ class SynthConfig:
     sequence_length: int | None = None
     scenario: str = "random"  # or "approach": one person walks up to the camera, another crosses
     #: people's distance from the camera (m, min and max) instead of the preset's; they may then stand
-    #: from 0.35 m in front of it, cut by the image border, and the depth sensor reads from 0.3 m
+    #: from NEAREST_PERSON_M in front of it, cut by the image border, and the depth sensor reads from
+    #: NEAR_SENSOR_MIN_M
     person_distance_m: tuple[float, float] | None = None
     #: domain randomisation: any room kind with varied surfaces, posters, windows and clutter; camera
     #: 0.3-2.5 m high, pitch -15..30 deg down, roll +-5 deg, hfov 45-100 deg; 1-4 people from 0.4 m,
@@ -63,8 +66,9 @@ class SynthConfig:
             raise ValueError(f"unknown scenario {self.scenario!r}; choose one of: {', '.join(SCENARIOS)}")
         if self.person_distance_m is not None:
             near, far = self.person_distance_m
-            if not 0.35 <= near < far:
-                raise ValueError(f"--person-distance {near} {far}: give MIN MAX in metres, 0.35 <= MIN < MAX")
+            if not NEAREST_PERSON_M <= near < far:
+                raise ValueError(f"--person-distance {near} {far}: give MIN MAX in metres, "
+                                 f"{NEAREST_PERSON_M} <= MIN < MAX")
 
     def resolved_preset(self) -> SynthPreset:
         preset = get_preset(self.preset).at_size(self.width, self.height)
@@ -72,10 +76,11 @@ class SynthConfig:
             preset = replace(preset, sequence_length=self.sequence_length)
         if self.person_distance_m is not None:
             preset = replace(preset, person_distance_m=tuple(self.person_distance_m),
-                             sensor=replace(preset.sensor, min_range_m=0.3))
+                             sensor=replace(preset.sensor, min_range_m=NEAR_SENSOR_MIN_M))
         if self.randomize:
             preset = replace(preset, room_kinds=ROOM_KINDS, people=(1, 4), person_distance_m=(0.4, 7.0),
-                             camera_height_m=(0.3, 2.5), sensor=replace(preset.sensor, min_range_m=0.3))
+                             camera_height_m=(0.3, 2.5),
+                             sensor=replace(preset.sensor, min_range_m=NEAR_SENSOR_MIN_M))
         return preset
 
     def identity(self) -> dict:
@@ -143,7 +148,7 @@ def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, seq
     if config.randomize and config.min_people is None and config.max_people is None and rng.random() < 0.4:
         count = 1  # single-person frames stay common
     hfov = 2 * math.atan(preset.width / (2 * intrinsics.fx))
-    near_y = -0.3 + 0.35 if config.randomize or config.person_distance_m else room.floor_y[0]
+    near_y = -0.3 + NEAREST_PERSON_M if config.randomize or config.person_distance_m else room.floor_y[0]
     duration = preset.sequence_length * preset.frame_dt_s
     people: list[PersonPlan] = []
     if config.scenario == "approach":
