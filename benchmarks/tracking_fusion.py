@@ -122,8 +122,8 @@ def main() -> None:
     if args.calibrate:
         measured = results["all"]
         calibration = FusionCalibration.from_dict({  # from_dict validates what is written
-            "rel_sigma": {s: measured["rel_sigma"][s] for s in DISTANCE_SOURCES},
-            "rel_bias": {s: measured["median_rel_bias"][s] for s in DISTANCE_SOURCES},
+            "rel_sigma": {s: measured["rel_sigma"][s] for s in DISTANCE_SOURCES if measured["estimates"][s]},
+            "rel_bias": {s: measured["median_rel_bias"][s] for s in DISTANCE_SOURCES if measured["estimates"][s]},
             "measured_on": f"{name}: {measured['person_frames']} person-frames"}).to_dict()
         write_fusion_calibration(weights, calibration)
         results["calibration"] = calibration

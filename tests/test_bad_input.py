@@ -61,7 +61,7 @@ CLI_CASES = [
      "frames of 2 sizes (64x40, 64x48) cannot be batched at native size; pass --resize HxW", 2),
     # a distance source that does not exist
     ("run {image} --out {tmp}/run-fuse --fuse network,lidar",
-     "--fuse network,lidar: give network and any of ground_plane, height_prior, comma separated", 2),
+     "--fuse network,lidar: give network and any of ground_plane, height_prior, floor_scale, comma separated", 2),
     # weights whose stored fusion calibration is damaged
     ("run {image} --out {tmp}/run-fusion --model {bad_fusion}",
      "bad_fusion.safetensors: fusion calibration {'rel_sigma': {'network': -1.0}}: needs a positive rel_sigma", 2),

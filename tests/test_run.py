@@ -37,7 +37,7 @@ def check_schema(line: str) -> dict:
         for key, kind in PERSON_KEYS.items():
             assert isinstance(person[key], kind), key
         assert len(person["centroid_m"]) == 3 and len(person["bbox"]) == 4
-        assert "network" in person["distance_sources"]
+        assert {"network", "floor_scale"} & set(person["distance_sources"])  # the anchor of the fusion
         assert set(person["distance_sources"]) <= set(person["distance_sources_m"])
     return record
 
@@ -170,6 +170,25 @@ def test_the_height_prior_is_measured_always_and_fused_only_when_asked(synthetic
     assert any("height_prior" in p.distance_sources for p in people) == height_prior_fused
 
 
+def test_floor_scale_undoes_a_depth_scale_error_where_the_floor_is_seen(synthetic_frames):
+    from hdes.perception.geometry import FusionCalibration
+    from hdes.perception.perceive import Perception, PerceptionConfig
+
+    rgb, depth, instances, record = synthetic_frames[0]
+    config = PerceptionConfig(intrinsics=record.intrinsics.as_tuple(), camera_height_m=record.extra["camera_height_m"],
+                              camera_pitch_deg=record.extra["camera_pitch_deg"])
+    exact = Perception(_ExactPredictor(depth, instances), config)(rgb, 0.0).people
+    far = Perception(_ExactPredictor(depth * 1.1, instances), config)  # a network that reads 10 % too far
+    calibrated = {"network": 0.1, "ground_plane": 0.05, "height_prior": 0.2, "floor_scale": 0.05}
+    for calibration, fused in ((far.fusion, False), (FusionCalibration(calibrated), True)):
+        far.fusion = calibration  # the default calibration predates floor_scale: measured, not fused
+        for person, truth in zip(far(rgb, 0.0).people, exact):
+            network = person.distance_sources_m["network"]
+            assert network == pytest.approx(1.1 * truth.distance_sources_m["network"], rel=1e-4)
+            assert person.distance_sources_m["floor_scale"] == pytest.approx(network / 1.1, rel=0.002)
+            assert ("floor_scale" in person.distance_sources, "network" in person.distance_sources) == (fused, not fused)
+
+
 def _person(x_m: float, z_m: float, box) -> Person:
     return Person(id=1, distance_m=z_m, nearest_m=z_m, centroid_m=(x_m, 0.0, z_m), bearing_deg=0.0, bbox=box,
                   pixels=100, too_close=False, distance_raw_m=z_m)
@@ -230,6 +249,19 @@ def test_fusion_weights_by_inverse_variance_and_drops_a_source_far_off():
     assert distance == 4.0 and used == ("network",)
 
 
+def test_the_floor_scaled_distance_stands_in_for_the_networks_and_anchors_the_fusion():
+    from hdes.perception.geometry import FusionCalibration, fuse_distances
+
+    calibration = FusionCalibration({"network": 0.1, "ground_plane": 0.05, "floor_scale": 0.05})
+    distance, _, used = fuse_distances({"network": 4.4, "floor_scale": 4.0, "ground_plane": 4.1}, calibration)
+    expected = (4.0 / 0.2**2 + 4.1 / 0.205**2) / (1 / 0.2**2 + 1 / 0.205**2)  # the network's 4.4 m left out
+    assert distance == pytest.approx(expected) and used == ("floor_scale", "ground_plane")
+    distance, _, used = fuse_distances({"network": 4.4, "floor_scale": 3.0, "ground_plane": 4.4}, calibration)
+    assert distance == 3.0 and used == ("floor_scale",)  # the feet 3 sigma off the anchor are left out
+    distance, _, used = fuse_distances({"network": 4.4, "floor_scale": 4.0}, FusionCalibration({"network": 0.1}))
+    assert distance == 4.4 and used == ("network",)  # no spread measured for floor_scale: not fused
+
+
 def test_fusion_divides_each_sources_measured_bias_out():
     from hdes.perception.geometry import FusionCalibration, fuse_distances
 
@@ -242,7 +274,7 @@ GOOD_SIGMA = {"network": 0.1, "ground_plane": 0.05, "height_prior": 0.2}
 
 
 @pytest.mark.parametrize("stored, fault", [
-    ({"rel_sigma": {"network": 0.1, "ground_plane": 0.05}}, "a source missing"),
+    ({"rel_sigma": {"ground_plane": 0.05, "height_prior": 0.2}}, "no spread for the network"),
     ({"rel_sigma": {**GOOD_SIGMA, "network": -0.1}}, "a negative spread"),
     ({"rel_sigma": {**GOOD_SIGMA, "network": float("nan")}}, "NaN"),
     ({"rel_sigma": GOOD_SIGMA, "rel_bias": {"network": 0.7}}, "a bias beyond 50 %"),
@@ -256,6 +288,7 @@ def test_a_bad_stored_fusion_calibration_is_one_clear_error(stored, fault):
     with pytest.raises(ValueError, match="recalibrate the weights with benchmarks/tracking_fusion.py --calibrate"):
         FusionCalibration.from_dict(stored)
     assert FusionCalibration.from_dict({"rel_sigma": GOOD_SIGMA, "rel_bias": {"network": 0.02}}).rel_bias == {"network": 0.02}
+    assert FusionCalibration.from_dict({"rel_sigma": {**GOOD_SIGMA, "floor_scale": 0.06}}).rel_sigma["floor_scale"] == 0.06
 
 
 @pytest.fixture(scope="module")

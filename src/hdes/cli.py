@@ -286,6 +286,7 @@ def _serve(args: argparse.Namespace) -> int:
 
 def _demo(args: argparse.Namespace) -> int:
     from .perception.demo import approach_warnings, demo
+    from .perception.geometry import DISTANCE_SOURCES
 
     summary, score = demo(args.out, frames=args.frames, model=args.model, backend=args.backend)
     print(f"demo: {summary.frames} frames, {summary.fps:.1f} FPS end to end (model + people "
@@ -296,7 +297,7 @@ def _demo(args: argparse.Namespace) -> int:
     if score.matched:
         errors = result["median_abs_rel"]
         sources = ", ".join(f"{name.replace('_', ' ')} {100 * errors[name]:.1f} %"
-                            for name in ("network", "ground_plane", "height_prior", "fused") if errors[name] is not None)
+                            for name in (*DISTANCE_SOURCES, "fused") if errors[name] is not None)
         print(f"distance to each person vs ground truth: median error {100 * score.median_rel:.1f} % "
               f"(fused and smoothed; {sources}); {score.matched} of {score.person_frames} person-frames "
               f"matched, {score.false} false, {score.id_switches} ID switches")
@@ -384,7 +385,8 @@ def _add_run_commands(commands) -> None:
                                                                      "--camera-height; default: fitted)")
     r.add_argument("--fuse", metavar="SOURCES",
                    help="distance sources fused with --camera-height, comma separated: network, ground_plane, "
-                        "height_prior (default: network,ground_plane; all three are reported in people.jsonl)")
+                        "height_prior, floor_scale (default: network,ground_plane,floor_scale; all are reported "
+                        "in people.jsonl)")
     r.add_argument("--warn-distance", type=float, metavar="M", help="flag people nearer than M metres")
     r.add_argument("--warn-ttc", type=float, metavar="S",
                    help="also flag people approaching so fast that they arrive within S seconds")

@@ -6,7 +6,7 @@ uint32 id                     # rank in this frame: 1 = nearest
 int32 track_id                # the same person across frames
 float64 distance_m            # the person's distance (median depth, fused with geometry, smoothed over the track)
 float64 distance_raw_m        # this frame's distance, before smoothing over the track
-string[] distance_sources     # what made distance_raw_m: network, ground_plane, height_prior, track_scale
+string[] distance_sources     # what made distance_raw_m: network, ground_plane, height_prior, floor_scale, track_scale
 float64 nearest_m             # a robust nearest point of the person (5th percentile of its depth)
 geometry_msgs/Point centroid  # 3D centroid of the person, metres
 float64 bearing_deg           # horizontal angle of the centroid from the optical axis, positive to the right

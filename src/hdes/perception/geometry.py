@@ -1,5 +1,6 @@
 """Distances from geometry: the floor plane, each person's foot point on it, a human-height prior,
-and their inverse-variance fusion with the network's depth.
+the network's depth rescaled to put its floor on the plane, and their inverse-variance fusion with
+the network's depth.
 
 Camera frame: x right, y down, z forward, metres; pixel coordinates (u, v) with pixel centres at
 integers, so that a pixel's ray is ((u - cx) / fx, (v - cy) / fy, 1).
@@ -17,15 +18,20 @@ from ..data.format import Intrinsics
 #: adult body height (m), the height prior: about 1.70 m +- 0.09 m
 PERSON_HEIGHT_M = 1.70
 
-DISTANCE_SOURCES = ("network", "ground_plane", "height_prior")
+DISTANCE_SOURCES = ("network", "ground_plane", "height_prior", "floor_scale")
 HORIZON_MARGIN = 0.02  # rays flatter than this (normal . ray) are taken as not meeting the floor
+#: floor pixels for floor_scale: not person, below the horizon, and with the network's depth within
+#: this fraction of the plane's (the widths 0.1, 0.2 and 0.3 were compared on the calibration clips)
+FLOOR_AGREEMENT = 0.2
+MIN_FLOOR_PIXELS = 20  # at the model's resolution: fewer, and the frame has no floor_scale
 
 
 @dataclass(frozen=True)
 class FusionCalibration:
     """How far each distance source is off for one set of weights, as fractions of the distance.
 
-    rel_sigma: robust spread (1.4826 * median absolute deviation of (estimate - truth) / truth);
+    rel_sigma: robust spread (1.4826 * median absolute deviation of (estimate - truth) / truth); a
+    source without one (weights calibrated before the source existed) is measured, not fused.
     rel_bias: median (estimate - truth) / truth, divided out before fusing (0 where absent).
     Both are measured by `benchmarks/tracking_fusion.py --calibrate` on the CAD-60-like
     calibration clips (seeds 9200+) with the camera's mounting known, and travel in the
@@ -51,11 +57,12 @@ class FusionCalibration:
             sigma, bias = dict(calibration.rel_sigma), dict(calibration.rel_bias)
         except (TypeError, ValueError):
             sigma, bias = {}, {}
-        sigma_ok = set(sigma) == set(DISTANCE_SOURCES) and all(_finite(v) and v > 0 for v in sigma.values())
+        sigma_ok = "network" in sigma and set(sigma) <= set(DISTANCE_SOURCES) and all(
+            _finite(v) and v > 0 for v in sigma.values())
         bias_ok = set(bias) <= set(DISTANCE_SOURCES) and all(_finite(v) and abs(v) < 0.5 for v in bias.values())
         if not (sigma_ok and bias_ok):
-            raise ValueError(f"fusion calibration {data!r}: needs a positive rel_sigma for each of "
-                             f"{', '.join(DISTANCE_SOURCES)} and rel_bias within +-0.5; recalibrate the "
+            raise ValueError(f"fusion calibration {data!r}: needs a positive rel_sigma for the network and "
+                             f"any of {', '.join(DISTANCE_SOURCES[1:])}, and rel_bias within +-0.5; recalibrate the "
                              f"weights with benchmarks/tracking_fusion.py --calibrate")
         return calibration
 
@@ -71,7 +78,7 @@ def check_camera_height(height_m: float) -> None:
 
 
 #: For weights that carry no calibration of their own: the spreads measured for the stage-5 weights
-#: (shipped in sitting 5), no bias correction.
+#: (shipped in sitting 5), no bias correction; floor_scale, which came later, is not fused with it.
 DEFAULT_FUSION = FusionCalibration({"network": 0.114, "ground_plane": 0.071, "height_prior": 0.176},
                                    measured_on="stage-5 weights, no bias correction (the default)")
 
@@ -214,21 +221,39 @@ def height_prior_distance(foot_px: tuple[float, float], top_px: float, plane: Gr
     return z if z > 0 else None
 
 
+def floor_scale(depth_m: np.ndarray, person_mask: np.ndarray, floor_depth_m: np.ndarray) -> float | None:
+    """The factor that puts the network's floor on the known plane: the median of plane / network
+    depth over the floor pixels (see FLOOR_AGREEMENT). depth_m, person_mask and floor_depth_m
+    (`GroundPlane.depth_map`, 0 above the horizon) are (h, w) at one resolution, depths in metres.
+    The network's scale error is largely shared by the whole frame, so a person's network distance
+    times this factor is a distance estimate of its own (source floor_scale), also where the feet
+    are out of view. None when fewer than MIN_FLOOR_PIXELS floor pixels are seen."""
+    seen = ~person_mask & (floor_depth_m > 0) & (depth_m > 0)
+    ratio = floor_depth_m[seen] / depth_m[seen]
+    ratio = ratio[np.abs(ratio - 1) < FLOOR_AGREEMENT]
+    return float(np.median(ratio)) if len(ratio) >= MIN_FLOOR_PIXELS else None
+
+
 def fuse_distances(estimates: dict[str, float | None], calibration: FusionCalibration = DEFAULT_FUSION
                    ) -> tuple[float, float, tuple[str, ...]]:
     """Inverse-variance weighted distance from the available sources.
 
-    estimates: source -> distance (m) or None. Each source's measured bias is divided out first,
-    and its standard deviation is calibration.rel_sigma[source] times the corrected estimate. A
-    source more than 3 standard deviations (of the difference) from the network's estimate is left
-    out: a hidden foot or a bent person, not a measurement.
+    estimates: source -> distance (m) or None; sources without a calibrated spread are left out.
+    Each source's measured bias is divided out first, and its standard deviation is
+    calibration.rel_sigma[source] times the corrected estimate. The anchor is floor_scale where
+    given, else the network: floor_scale is the network's measurement rescaled, so the two are
+    never fused together. A source more than 3 standard deviations (of the difference) from the
+    anchor is left out: a hidden foot or a bent person, not a measurement.
     Returns (distance_m, its standard deviation in m, the sources used).
     """
+    rel_sigma = calibration.rel_sigma
     given = {name: calibration.corrected(name, d) for name, d in estimates.items()
-             if d is not None and d > 0 and math.isfinite(d)}
+             if d is not None and d > 0 and math.isfinite(d) and name in rel_sigma}
+    anchor = "floor_scale" if "floor_scale" in given else "network"
+    if anchor == "floor_scale":
+        given.pop("network", None)
     if not given:
         raise ValueError("no distance estimate to fuse")
-    rel_sigma = calibration.rel_sigma
 
     def combine(names: tuple[str, ...]) -> tuple[float, float]:
         weights = {n: 1 / (rel_sigma[n] * given[n]) ** 2 for n in names}
@@ -236,8 +261,8 @@ def fuse_distances(estimates: dict[str, float | None], calibration: FusionCalibr
         return sum(weights[n] * given[n] for n in names) / total, total ** -0.5
 
     used = tuple(given)
-    if "network" in given:  # the network is the anchor: a geometric source must agree with it
-        used = tuple(name for name in given if name == "network" or abs(given[name] - given["network"])
-                     <= 3 * math.hypot(rel_sigma[name] * given[name], rel_sigma["network"] * given["network"]))
+    if anchor in given:  # a geometric source must agree with the anchor
+        used = tuple(name for name in given if name == anchor or abs(given[name] - given[anchor])
+                     <= 3 * math.hypot(rel_sigma[name] * given[name], rel_sigma[anchor] * given[anchor]))
     distance, sigma = combine(used)
     return distance, sigma, used

@@ -17,7 +17,7 @@ import numpy as np
 from ..cameras import DEFAULT_CAMERA
 from ..deploy.processing import Prediction
 from .geometry import (DEFAULT_FUSION, DISTANCE_SOURCES, FusionCalibration, GroundPlane, check_camera_height,
-                       fit_ground_plane, foot_distance, fuse_distances, height_prior_distance)
+                       fit_ground_plane, floor_scale, foot_distance, fuse_distances, height_prior_distance)
 from .people import PeopleConfig, Person, find_people, intrinsics_for
 from .tracking import PersonTracker, TrackerConfig
 
@@ -32,10 +32,10 @@ class PerceptionConfig:
     warn_distance_m: float | None = None  # flag people nearer than this ...
     warn_ttc_s: float | None = None  # ... or about to be (time to contact below this)
     people: PeopleConfig = PeopleConfig()  # what in the person mask is a person
-    # the distance sources fused (all three are measured and reported): the height prior is left out
+    # the distance sources fused (all are measured and reported): the height prior is left out
     # by default because fusing it raised the error on the development clips (its errors follow the
     # foot point's, like the ground plane's, plus the unknown body height and posture: docs/BENCHMARKS.md)
-    fuse_sources: tuple[str, ...] = ("network", "ground_plane")
+    fuse_sources: tuple[str, ...] = ("network", "ground_plane", "floor_scale")
     track: bool = True
     tracker: TrackerConfig = TrackerConfig()
     refit_every: int = 10  # frames between floor-plane fits (the camera is assumed mounted)
@@ -64,6 +64,7 @@ class Perception:
         if config.camera_height_m is not None:
             check_camera_height(config.camera_height_m)
         self.plane: GroundPlane | None = None
+        self._floor: tuple[GroundPlane, np.ndarray] | None = None  # the plane and its depth map (model resolution)
         if config.camera_height_m is not None and config.camera_pitch_deg is not None:
             self.plane = GroundPlane.from_mounting(config.camera_height_m, config.camera_pitch_deg)
         elif config.camera_pitch_deg is not None:
@@ -103,7 +104,8 @@ class Perception:
                                         person_prob=prediction.person_prob, frame_hw=prediction.frame_hw,
                                         config=c.people)
         self._update_plane(prediction)
-        fused = [self._fuse(person, prediction) for person in people]
+        scale = self._floor_scale(prediction)
+        fused = [self._fuse(person, prediction, scale) for person in people]
         people = [person for person, _ in fused]
         tracked = time.perf_counter()
         if self.tracker is not None:
@@ -130,8 +132,20 @@ class Perception:
                                  (self.plane.height_m + fitted.height_m) / 2, fitted.source)
         self.plane = fitted or self.plane
 
-    def _fuse(self, person: Person, prediction: Prediction) -> tuple[Person, float]:
-        """The person with its distance from every source that applies, fused; and its sigma (m)."""
+    def _floor_scale(self, prediction: Prediction) -> float | None:
+        """This frame's `floor_scale` factor, where the floor plane is metric (the mounting height known)."""
+        plane = self.plane
+        if plane is None or plane.source == "fitted":
+            return None
+        hw = prediction.depth_m.shape
+        if self._floor is None or self._floor[0] is not plane or self._floor[1].shape != hw:
+            k = self.intrinsics.scaled(hw[1] / prediction.frame_hw[1], hw[0] / prediction.frame_hw[0])
+            self._floor = plane, plane.depth_map(k, hw)
+        return floor_scale(prediction.depth_m, prediction.person_mask, self._floor[1])
+
+    def _fuse(self, person: Person, prediction: Prediction, scale: float | None) -> tuple[Person, float]:
+        """The person with its distance from every source that applies, fused; and its sigma (m).
+        scale: the frame's floor_scale factor, or None."""
         network = person.distance_m
         sources = {"network": network}
         plane = self.plane
@@ -148,6 +162,7 @@ class Perception:
             whole = foot is not None and y0 > 1 and (y1 - y0) >= 1.6 * (x1 - x0)  # upright, head in view
             sources["height_prior"] = (height_prior_distance(person.foot_px, y0 - 0.5, plane, self.intrinsics)
                                        if whole else None)
+            sources["floor_scale"] = None if scale is None else scale * network
         fused = self.config.fuse_sources
         distance, sigma, used = fuse_distances({name: sources[name] for name in fused if name in sources}, self.fusion)
         scale = distance / network

@@ -14,7 +14,7 @@ from .geometry import cut_by_bottom_edge
 from .tracking import box_iou
 
 #: the distance estimates scored, as named in a person's `distance_sources_m`, then the fused ones
-DISTANCES = ("network", "ground_plane", "height_prior", "fused", "fused_smoothed")
+DISTANCES = ("network", "ground_plane", "height_prior", "floor_scale", "fused", "fused_smoothed")
 #: bounds (m) of the true-distance bins that the network's and the reported errors are split by
 DISTANCE_BINS_M = (1.5, 2.5, 3.5, 5.0)
 _BIN_LABELS = [f"{start:g}-{end:g} m" for start, end in zip((0.0, *DISTANCE_BINS_M), DISTANCE_BINS_M)] + [

@@ -36,7 +36,7 @@ class TrackerConfig:
     velocity_after_frames: int = 5  # a track reports velocity and time to contact from this age on
     # each track learns its person's ratio of the geometry-fused distance to the network's (a running
     # mean with this weight on the newest frame) and applies it to frames the network alone measures
-    # (feet cut by the border or hidden): "track_scale" among the sources; 0 turns it off
+    # (no floor in view, feet cut by the border or hidden): "track_scale" among the sources; 0 turns it off
     scale_gain: float = 0.3
     lateral_sigma_m: float = 0.05  # measurement noise across the line of sight, beside the fused depth's
     approach_mps: float = 0.1  # below this approach speed there is no time to contact
@@ -154,7 +154,7 @@ class PersonTracker:
         gain, network = self.config.scale_gain, person.distance_sources_m.get("network")
         if not gain or not network:
             return person
-        if len(person.distance_sources) > 1:  # the ground plane (or the height prior) joined the network
+        if person.distance_sources != ("network",):  # geometry measured it (the floor, the feet or the height)
             ratio = person.distance_raw_m / network
             track.scale = ratio if track.scale is None else (1 - gain) * track.scale + gain * ratio
             return person
