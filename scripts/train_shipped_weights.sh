@@ -39,32 +39,36 @@
 # with people 0.4-2.5 m away (v15-cad60-near, seed 315, 1200 scenes), with the first halves of the
 # v11 sets and v13's crossings as replay (24 000 frames), 1 epoch; shipped, and it lost the
 # cross-camera target (1.64x) with half of stage 14's robot-camera frames.
-# Stage 16 (this script, defined at the end of sitting 16 before it trains) continues stage 15 (its
-# last step's fp32, committed in 105c66d) with the same recipe on v15-cad60-near plus the same for
-# the robot camera (v16-robot-near: 4000 frames, people 0.4-2.5 m away, seed 316, 800 scenes), with
-# the v11 sets whole (16 000 / 8000 / 4000) and v13's crossings as replay (42 000 frames), 1 epoch.
-# It is judged on three selection sets, the robot camera's added (scripts/publish_weights.py).
-# At the end: bash scripts/check_stage.sh runs/v16-hdesnet stage16 last (release checks), then commit.
+# Stage 16 (defined at the end of sitting 16 before it trained) continued stage 15 (its last step's
+# fp32, committed in 105c66d) with the same recipe on v15-cad60-near plus the same for the robot
+# camera (v16-robot-near: 4000 frames, people 0.4-2.5 m away, seed 316, 800 scenes), with the v11 sets
+# whole (16 000 / 8000 / 4000) and v13's crossings as replay (42 000 frames), 1 epoch; judged on three
+# selection sets, the robot camera's added (scripts/publish_weights.py); not shipped (pooled -0.11
+# points, -0.28 to +0.06: robot-camera -0.63, CAD-60-like -0.12, EPFL-like +0.12).
+# Stage 17 (this script, defined in sitting 17 before it trains) continues stage 16 (its last step's
+# fp32, committed in eb53a85) with the same recipe on stage 16's sets plus 8000 new EPFL-like
+# scenes, one per frame (v17-epfl-scenes, seed 317): 50 000 frames, 1 epoch.
+# At the end: bash scripts/check_stage.sh runs/v17-hdesnet stage17 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v16-hdesnet}
-# where the stage starts: stage 15's fp32 weights, committed in 105c66d (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage15_fp32.safetensors}
+RUN=${RUN:-$RUNS/v17-hdesnet}
+# where the stage starts: stage 16's fp32 weights, committed in eb53a85 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage16_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 105c66d:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show eb53a85:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
-HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage16   # deterministic from the seeds; only missing frames render
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage17   # deterministic from the seeds; only missing frames render
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v15-cad60-near \
     --mix-data $RUNS/data/v16-robot-near $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes \
-    $RUNS/data/v13-cad60-approach \
+    $RUNS/data/v13-cad60-approach $RUNS/data/v17-epfl-scenes \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
