@@ -308,7 +308,8 @@ def test_demo_distances_match_ground_truth(demo_run):
     assert result["median_abs_rel"]["network"] < 0.2
     by_sources = result["fused_smoothed_by_sources"]  # every matched person-frame, by what its distance fused
     assert sum(group["person_frames"] for group in by_sources.values()) == score.matched
-    assert all(name.split("+")[0] == "network" for name in by_sources)
+    assert all({"network", "floor_scale"} & set(name.split("+")) for name in by_sources)  # the fusion's anchor
+    assert any("floor_scale" in name.split("+") for name in by_sources)  # the shipped calibration fuses the floor scale
     by_edge = result["fused_smoothed_by_bottom_edge"]  # the same person-frames, by whether the feet are in view
     assert set(by_edge) <= {"feet in view", "feet out of view"}
     assert sum(group["person_frames"] for group in by_edge.values()) == score.matched
