@@ -379,8 +379,9 @@ def _add_run_commands(commands) -> None:
     r.add_argument("--show", action="store_true", help="show the annotated frames in a window")
     r.add_argument("--json", action="store_true", help="print each frame's JSON line to stdout")
     r.add_argument("--camera-height", type=float, metavar="M",
-                   help="camera height above the floor: adds distances from the feet on the floor (fused with "
-                        "the network's; see --fuse) and from body height (the pitch is fitted from the depth)")
+                   help="camera height above the floor: adds distances from the floor (the network's rescaled to "
+                        "put its floor on the plane, and the feet on the floor; fused, see --fuse) and from body "
+                        "height (the pitch is fitted from the depth)")
     r.add_argument("--camera-pitch", type=float, metavar="DEG", help="camera tilt, down positive (with "
                                                                      "--camera-height; default: fitted)")
     r.add_argument("--fuse", metavar="SOURCES",
