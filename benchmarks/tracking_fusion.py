@@ -121,9 +121,10 @@ def main() -> None:
     print(json.dumps({"all": results["all"]}), flush=True)
     if args.calibrate:
         measured = results["all"]
+        sources = [s for s in DISTANCE_SOURCES if measured["estimates"][s]]  # those measured at least once
         calibration = FusionCalibration.from_dict({  # from_dict validates what is written
-            "rel_sigma": {s: measured["rel_sigma"][s] for s in DISTANCE_SOURCES if measured["estimates"][s]},
-            "rel_bias": {s: measured["median_rel_bias"][s] for s in DISTANCE_SOURCES if measured["estimates"][s]},
+            "rel_sigma": {s: measured["rel_sigma"][s] for s in sources},
+            "rel_bias": {s: measured["median_rel_bias"][s] for s in sources},
             "measured_on": f"{name}: {measured['person_frames']} person-frames"}).to_dict()
         write_fusion_calibration(weights, calibration)
         results["calibration"] = calibration

@@ -104,8 +104,8 @@ class Perception:
                                         person_prob=prediction.person_prob, frame_hw=prediction.frame_hw,
                                         config=c.people)
         self._update_plane(prediction)
-        scale = self._floor_scale(prediction)
-        fused = [self._fuse(person, prediction, scale) for person in people]
+        floor_factor = self._floor_scale(prediction)
+        fused = [self._fuse(person, prediction, floor_factor) for person in people]
         people = [person for person, _ in fused]
         tracked = time.perf_counter()
         if self.tracker is not None:
@@ -122,10 +122,8 @@ class Perception:
         c = self.config
         if self.plane is not None and (self.plane.source == "given" or self._frames % c.refit_every):
             return
-        k = self.intrinsics.scaled(prediction.depth_m.shape[1] / prediction.frame_hw[1],
-                                   prediction.depth_m.shape[0] / prediction.frame_hw[0])
-        fitted = fit_ground_plane(prediction.depth_m, k, exclude=prediction.person_mask,
-                                  height_m=c.camera_height_m, seed=self._frames)
+        fitted = fit_ground_plane(prediction.depth_m, self._model_intrinsics(prediction),
+                                  exclude=prediction.person_mask, height_m=c.camera_height_m, seed=self._frames)
         if fitted is not None and self.plane is not None:  # a mounted camera: average the fits
             normal = np.add(self.plane.normal, fitted.normal)
             fitted = GroundPlane(tuple(float(v) for v in normal / np.linalg.norm(normal)),
@@ -139,13 +137,17 @@ class Perception:
             return None
         hw = prediction.depth_m.shape
         if self._floor is None or self._floor[0] is not plane or self._floor[1].shape != hw:
-            k = self.intrinsics.scaled(hw[1] / prediction.frame_hw[1], hw[0] / prediction.frame_hw[0])
-            self._floor = plane, plane.depth_map(k, hw)
+            self._floor = plane, plane.depth_map(self._model_intrinsics(prediction), hw)
         return floor_scale(prediction.depth_m, prediction.person_mask, self._floor[1])
 
-    def _fuse(self, person: Person, prediction: Prediction, scale: float | None) -> tuple[Person, float]:
+    def _model_intrinsics(self, prediction: Prediction):
+        """The camera's intrinsics at the prediction's (model) resolution."""
+        h, w = prediction.depth_m.shape
+        return self.intrinsics.scaled(w / prediction.frame_hw[1], h / prediction.frame_hw[0])
+
+    def _fuse(self, person: Person, prediction: Prediction, floor_factor: float | None) -> tuple[Person, float]:
         """The person with its distance from every source that applies, fused; and its sigma (m).
-        scale: the frame's floor_scale factor, or None."""
+        floor_factor: the frame's floor_scale factor, or None."""
         network = person.distance_m
         sources = {"network": network}
         plane = self.plane
@@ -162,7 +164,7 @@ class Perception:
             whole = foot is not None and y0 > 1 and (y1 - y0) >= 1.6 * (x1 - x0)  # upright, head in view
             sources["height_prior"] = (height_prior_distance(person.foot_px, y0 - 0.5, plane, self.intrinsics)
                                        if whole else None)
-            sources["floor_scale"] = None if scale is None else scale * network
+            sources["floor_scale"] = None if floor_factor is None else floor_factor * network
         fused = self.config.fuse_sources
         distance, sigma, used = fuse_distances({name: sources[name] for name in fused if name in sources}, self.fusion)
         scale = distance / network
