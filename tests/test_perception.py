@@ -75,6 +75,21 @@ def test_tracks_are_confirmed_before_they_are_reported_and_weak_detections_only_
     assert all(frame == [(1, 100)] for frame in reported[2:])  # the weak frames 7..10 continue track 1
 
 
+@pytest.mark.parametrize("birth_max_inside, tracks", [(0.5, {1, 2}), (1.1, {1, 2, 3})])
+def test_a_piece_inside_a_tracked_persons_box_starts_no_track(birth_max_inside, tracks):
+    """A person tracked from the first frame; from frame 2 on a strong blob inside their box (the mask
+    between an arm and the torso, at the wall's depth) and a new person beside them. The piece starts
+    a track only when the rule is off."""
+    tracker = PersonTracker(TrackerConfig(min_hits=1, birth_max_inside=birth_max_inside))
+    seen = set()
+    for step in range(6):
+        people = [_detection(3.0, (100, 20, 140, 120))]
+        if step >= 2:
+            people += [_detection(6.0, (110, 50, 125, 70), score=0.95), _detection(3.5, (135, 25, 170, 115))]
+        seen |= {p.track_id for p in tracker.update(people, 0.1 * step)}
+    assert seen == tracks
+
+
 def test_a_person_with_a_flickering_fragment_keeps_one_track_and_gets_no_twin():
     """Scripted clip: a person walks from 5 m to 3 m; every third frame a blob beside them flickers
     and in two frames the legs come apart from the torso (a weak network's mask)."""
