@@ -5,8 +5,10 @@
 #    candidate passes the selection rule on the two 1600-scene selection sets (see its docstring).
 # 2. If it was published: its fusion calibration is measured and stored in it (the calibration
 #    clips, benchmarks/tracking_fusion.py --calibrate), then tests/test_run.py (a single-frame person,
-#    the demo clip) must pass with it, else the shipped weights are restored ("held back"). The
-#    calibration comes first: the fused distances the tests check depend on it.
+#    the demo clip) must pass with it, and so must the tracking check (scripts/tracking_check.py: the
+#    development clips, the candidate against the committed weights; since sitting 18), else the
+#    shipped weights are restored ("held back"). The calibration comes first: the fused distances
+#    the tests check depend on it.
 # 3. Fresh-scene test sets (seeds 9000+) and the real-footage check at the network's input and at
 #    480x640, written to docs/*_STAGE.json and pictures. Real footage is measured, never used to choose.
 # 4. The learning curve (docs/learning_curve_STAGE.png) and the run's log (docs/training_log_STAGE.csv):
@@ -24,11 +26,15 @@ $PYTHON scripts/publish_weights.py "$RUN" --candidate "$CANDIDATE"
 if ! git diff --quiet -- $SHIPPED; then
   $PYTHON benchmarks/tracking_fusion.py --calibrate --clips 60 --clips-dir runs/tracking_clips \
     --json docs/tracking_calibration_$STAGE.json
-  if $PYTHON -m pytest -q tests/test_run.py; then
+  DEV="--clips 6 --frames 60 --scenario approach --first-seed 9300 --no-demo --clips-dir runs/dev_clips"
+  git show HEAD:$SHIPPED > runs/committed_weights.safetensors
+  $PYTHON benchmarks/tracking_fusion.py $DEV --model runs/committed_weights.safetensors --json runs/tracking_dev_committed.json
+  $PYTHON benchmarks/tracking_fusion.py $DEV --json docs/tracking_dev_$STAGE.json
+  if $PYTHON -m pytest -q tests/test_run.py && $PYTHON scripts/tracking_check.py docs/tracking_dev_$STAGE.json runs/tracking_dev_committed.json; then
     echo "check_stage: $WEIGHTS is the new shipped model"
   else
     git checkout -- $SHIPPED
-    echo "check_stage: $WEIGHTS held back: tests/test_run.py fails with it; the shipped weights are unchanged"
+    echo "check_stage: $WEIGHTS held back: tests/test_run.py or the tracking check fails with it; the shipped weights are unchanged"
   fi
 fi
 $PYTHON benchmarks/evaluate_shipped.py --weights "$WEIGHTS" --out docs/model_card_eval_$STAGE.json \

@@ -47,8 +47,8 @@
 # points, -0.28 to +0.06: robot-camera -0.63, CAD-60-like -0.12, EPFL-like +0.12).
 # Stage 17 (defined in sitting 17 before it trained) continued stage 16 (its last step's fp32,
 # committed in eb53a85) with the same recipe on stage 16's sets plus 8000 new EPFL-like scenes, one
-# per frame (v17-epfl-scenes, seed 317): 50 000 frames, 1 epoch; shipped in sitting 18 (pooled -0.38
-# points, -0.57 to -0.20).
+# per frame (v17-epfl-scenes, seed 317): 50 000 frames, 1 epoch; it passed the selection sets (pooled
+# -0.38 points, -0.57 to -0.20) and was held back in sitting 18 by the new tracking check (ID switches).
 # Stage 18 (this script, defined in sitting 18 before it trains) continues stage 17 (its last step's
 # fp32, committed in 92c603b) with the same recipe on stage 17's sets plus 4000 new robot-camera
 # scenes, one per frame (v18-robot-scenes, seed 318): 54 000 frames, 1 epoch.

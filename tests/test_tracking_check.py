@@ -1,0 +1,41 @@
+"""The tracking release check of scripts/tracking_check.py: which candidates it holds back."""
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).parents[1] / "scripts" / "tracking_check.py"
+spec = importlib.util.spec_from_file_location("tracking_check", SCRIPT)
+tracking_check = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(tracking_check)
+
+
+def _result(switches: float, fused_smoothed: float) -> dict:
+    return {"id_switches_per_100": switches, "median_abs_rel": {"fused_smoothed": fused_smoothed}}
+
+
+@pytest.mark.parametrize("candidate, committed, fails", [
+    (_result(0.75, 0.0405), _result(0.75, 0.0405), []),  # the same: passes
+    (_result(1.0, 0.0400), _result(0.2, 0.0405), []),  # more switches, still within the target
+    (_result(2.55, 0.0434), _result(0.75, 0.0405), ["ID switches", "distance error"]),  # stage 17
+    (_result(1.5, 0.0400), _result(2.0, 0.0420), []),  # above the target, but fewer than the committed
+    (_result(0.5, 0.0416), _result(0.5, 0.0405), ["distance error"]),  # 0.11 points worse
+    (_result(0.5, 0.0414), _result(0.5, 0.0405), []),  # 0.09 points worse: within the margin
+])
+def test_which_candidates_are_held_back(candidate, committed, fails):
+    reasons = tracking_check.reasons_to_hold_back(candidate, committed)
+    assert len(reasons) == len(fails) and all(word in reason for word, reason in zip(fails, reasons))
+
+
+def test_the_command_exits_non_zero_with_one_line(tmp_path):
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps({"all": _result(0.5, 0.04)}))
+    ok = subprocess.run([sys.executable, SCRIPT, good, good], capture_output=True, text=True)
+    assert ok.returncode == 0 and ok.stdout.strip() == "tracking check passes"
+    missing = subprocess.run([sys.executable, SCRIPT, tmp_path / "none.json", good], capture_output=True, text=True)
+    assert missing.returncode == 1 and "none.json" in missing.stderr and "Traceback" not in missing.stderr
+    assert len(missing.stderr.strip().splitlines()) == 1
