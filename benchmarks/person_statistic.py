@@ -40,7 +40,7 @@ from hdes.deploy.benchmark import cpu_name
 from hdes.deploy.predictor import Predictor
 from hdes.metrics import paired_median_difference
 from hdes.perception.people import find_people
-from hdes.perception.tracking import box_iou
+from hdes.perception.boxes import box_iou
 
 STATISTICS = ("reported", "frame size", "true mask")
 PARTED_MIN_PIXELS, PARTED_BY = 400, 0.05  # the speed-path check of tests/test_run.py until sitting 16

@@ -49,6 +49,16 @@ def test_people_from_a_broken_mask(blobs, boxes):
     assert set(np.unique(instances)) == set(range(len(people) + 1))
 
 
+@pytest.mark.parametrize("piece_min_inside, boxes", [(0.5, [(60, 20, 80, 100)]), (1.1, [(60, 20, 80, 100), (66, 40, 71, 61)])])
+def test_a_piece_inside_a_persons_box_is_not_a_person(piece_min_inside, boxes):
+    """A person at 3 m with mask pixels between arm and torso that carry the wall's depth (6 m): the
+    depth jump parts them from the body, and their box lies within the person's."""
+    depth, mask = _scene((20, 100, 60, 80, 3.0), (40, 60, 66, 70, 6.0))
+    people, instances = find_people(depth, mask, K, config=PeopleConfig(piece_min_inside=piece_min_inside))
+    assert [p.bbox for p in people] == boxes
+    assert set(np.unique(instances)) == set(range(len(people) + 1))
+
+
 def test_min_extent_is_a_config_field():
     depth, mask = _scene((40, 52, 20, 30, 3.0))
     assert find_people(depth, mask, K)[0] == []
@@ -73,21 +83,6 @@ def test_tracks_are_confirmed_before_they_are_reported_and_weak_detections_only_
         reported.append([(p.track_id, p.bbox[0]) for p in tracker.update(people, 0.1 * step)])
     assert reported[:2] == [[], []]  # two hits: not yet confirmed
     assert all(frame == [(1, 100)] for frame in reported[2:])  # the weak frames 7..10 continue track 1
-
-
-@pytest.mark.parametrize("birth_max_inside, tracks", [(0.5, {1, 2}), (1.1, {1, 2, 3})])
-def test_a_piece_inside_a_tracked_persons_box_starts_no_track(birth_max_inside, tracks):
-    """A person tracked from the first frame; from frame 2 on a strong blob inside their box (the mask
-    between an arm and the torso, at the wall's depth) and a new person beside them. The piece starts
-    a track only when the rule is off."""
-    tracker = PersonTracker(TrackerConfig(min_hits=1, birth_max_inside=birth_max_inside))
-    seen = set()
-    for step in range(6):
-        people = [_detection(3.0, (100, 20, 140, 120))]
-        if step >= 2:
-            people += [_detection(6.0, (110, 50, 125, 70), score=0.95), _detection(3.5, (135, 25, 170, 115))]
-        seen |= {p.track_id for p in tracker.update(people, 0.1 * step)}
-    assert seen == tracks
 
 
 def test_a_person_with_a_flickering_fragment_keeps_one_track_and_gets_no_twin():

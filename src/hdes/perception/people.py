@@ -11,6 +11,7 @@ from scipy.ndimage import find_objects
 
 from ..cameras import DEFAULT_CAMERA, get_camera
 from ..data.format import Intrinsics
+from .boxes import inside_larger
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,11 @@ class PeopleConfig:
     pair_head_drop_m: float = 0.15
     pair_head_gap_m: float = 0.3
     pair_min_height: float = 0.5
+    # a person whose box lies at least piece_min_inside (intersection over its own area) within a larger
+    # person's box is a piece of that person, not a person: the mask's pixels between an arm and the
+    # torso carry the wall's depth, so a depth jump parts them from the body. They were 127 of the 140
+    # false people on the development clips and the demo clip with stage 15 (187 of 198 with stage 17)
+    piece_min_inside: float = 0.5
 
 
 def split_instances(mask: np.ndarray, depth_m: np.ndarray, k: Intrinsics, config: PeopleConfig = PeopleConfig(),
@@ -297,6 +303,9 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
                   int(round(box[0].stop * sy))),
             pixels=int(round(area[i] * sx * sy)), foot_px=((foot_col + 0.5) * sx - 0.5, box[0].stop * sy - 0.5),
             score=float(score[i]), too_close=warn_distance_m is not None and nearest < warn_distance_m)))
+    if measured:
+        pieces = inside_larger(np.array([fields["bbox"] for _, fields in measured], np.float64), config.piece_min_inside)
+        measured = [item for item, piece in zip(measured, pieces) if not piece]
     measured.sort(key=lambda item: item[1]["distance_m"])
     remap = np.zeros(count + 1, np.int32)
     people = []

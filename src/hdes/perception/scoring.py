@@ -11,7 +11,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..data.format import FrameRecord
 from .geometry import cut_by_bottom_edge
-from .tracking import box_iou
+from .boxes import box_iou
 
 #: the distance estimates scored, as named in a person's `distance_sources_m`, then the fused ones
 DISTANCES = ("network", "ground_plane", "height_prior", "floor_scale", "fused", "fused_smoothed")

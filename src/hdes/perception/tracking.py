@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .boxes import box_iou
 from .people import Person
 
 
@@ -27,11 +28,6 @@ class TrackerConfig:
     # continue one (ByteTrack's second association): 0.75 keeps 93 % of the true people and 23 % of
     # the false ones as track starters with the shipped weights
     new_track_score: float = 0.75
-    # a detection whose box lies at least this much (intersection over its own area) within the box of
-    # a person matched to a track in the same frame starts no track: it is a piece of that person (the
-    # mask's pixels between an arm and the torso, a head cut off by a depth jump). 0.5 halved the false
-    # person-frames on the development clips (stage 15: 10.2 -> 5.2 per 100), IDs and distances unchanged
-    birth_max_inside: float = 0.5
     gate_m: float = 1.0  # a detection farther than this from a track's prediction (plus max_speed_mps
     max_speed_mps: float = 2.5  # times the time since it was last seen) cannot continue it ...
     min_iou: float = 0.3  # ... unless their boxes overlap at least this much
@@ -45,31 +41,6 @@ class TrackerConfig:
     scale_gain: float = 0.3
     lateral_sigma_m: float = 0.05  # measurement noise across the line of sight, beside the fused depth's
     approach_mps: float = 0.1  # below this approach speed there is no time to contact
-
-
-def _intersections(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N, 4) and (M, 4) boxes x0, y0, x1, y1 -> (N, M) areas of their intersections."""
-    w = np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0])
-    h = np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1])
-    return np.clip(w, 0, None) * np.clip(h, 0, None)
-
-
-def _areas(boxes: np.ndarray) -> np.ndarray:
-    return (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
-
-
-def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N, 4) and (M, 4) boxes x0, y0, x1, y1 -> (N, M) intersection over union."""
-    inter = _intersections(a, b)
-    union = _areas(a)[:, None] + _areas(b)[None, :] - inter
-    return np.where(union > 0, inter / np.maximum(union, 1e-9), 0.0)
-
-
-def _inside(box: np.ndarray, others: np.ndarray) -> float:
-    """The largest share of box's area (4,: x0, y0, x1, y1) that lies within one of others (N, 4); 0 when N = 0."""
-    if not len(others):
-        return 0.0
-    return float(_intersections(box[None], others).max() / max(_areas(box[None])[0], 1e-9))
 
 
 class _Track:
@@ -113,8 +84,7 @@ class PersonTracker:
 
     Each frame, the tracks' predicted positions are matched first to the detections that may start a
     track (score >= new_track_score), then the tracks left over to the weaker detections; detections of
-    tracks not yet confirmed (min_hits) are not reported, and a detection lying within the box of a
-    person matched this frame (birth_max_inside) starts no track.
+    tracks not yet confirmed (min_hits) are not reported.
     """
 
     def __init__(self, config: TrackerConfig = TrackerConfig()):
@@ -157,9 +127,8 @@ class PersonTracker:
                 track.missed += 1
         self.tracks = [t for t in self.tracks
                        if t.missed <= (c.max_missed_frames if t.age >= c.min_hits else 0)]
-        matched_boxes = np.array([people[d].bbox for d in track_of], np.float64).reshape(-1, 4)
         for d in strong:
-            if d not in track_of and _inside(np.asarray(people[d].bbox, np.float64), matched_boxes) < c.birth_max_inside:
+            if d not in track_of:
                 track = _Track(self._next_id, positions[d], noises[d], people[d].bbox, timestamp_s)
                 self._next_id += 1
                 self.tracks.append(track)
