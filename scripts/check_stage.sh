@@ -6,8 +6,10 @@
 # 2. If it was published: its fusion calibration is measured and stored in it (the calibration
 #    clips, benchmarks/tracking_fusion.py --calibrate), then tests/test_run.py (a single-frame person,
 #    the demo clip) must pass with it, and so must the tracking check (scripts/tracking_check.py: the
-#    development clips, the candidate against the committed weights; since sitting 18), else the
-#    shipped weights are restored ("held back"). The calibration comes first: the fused distances
+#    development clips, the candidate against the committed weights) and the speed-path check
+#    (scripts/speed_path_check.py: the people measured at the network's output size against the
+#    prediction upsampled to the frame, on the 360 development frames); both since sitting 18. Else
+#    the shipped weights are restored ("held back"). The calibration comes first: the fused distances
 #    the tests check depend on it.
 # 3. Fresh-scene test sets (seeds 9000+) and the real-footage check at the network's input and at
 #    480x640, written to docs/*_STAGE.json and pictures. Real footage is measured, never used to choose.
@@ -30,11 +32,13 @@ if ! git diff --quiet -- $SHIPPED; then
   git show HEAD:$SHIPPED > runs/committed_weights.safetensors
   $PYTHON benchmarks/tracking_fusion.py $DEV --model runs/committed_weights.safetensors --json runs/tracking_dev_committed.json
   $PYTHON benchmarks/tracking_fusion.py $DEV --json docs/tracking_dev_$STAGE.json
-  if $PYTHON -m pytest -q tests/test_run.py && $PYTHON scripts/tracking_check.py docs/tracking_dev_$STAGE.json runs/tracking_dev_committed.json; then
+  $PYTHON benchmarks/person_statistic.py --clips-dir runs/dev_clips --json docs/person_statistic_$STAGE.json
+  if $PYTHON -m pytest -q tests/test_run.py && $PYTHON scripts/tracking_check.py docs/tracking_dev_$STAGE.json runs/tracking_dev_committed.json \
+      && $PYTHON scripts/speed_path_check.py docs/person_statistic_$STAGE.json; then
     echo "check_stage: $WEIGHTS is the new shipped model"
   else
     git checkout -- $SHIPPED
-    echo "check_stage: $WEIGHTS held back: tests/test_run.py or the tracking check fails with it; the shipped weights are unchanged"
+    echo "check_stage: $WEIGHTS held back: tests/test_run.py, the tracking check or the speed-path check fails with it; the shipped weights are unchanged"
   fi
 fi
 $PYTHON benchmarks/evaluate_shipped.py --weights "$WEIGHTS" --out docs/model_card_eval_$STAGE.json \

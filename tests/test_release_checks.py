@@ -1,4 +1,4 @@
-"""The tracking release check of scripts/tracking_check.py: which candidates it holds back."""
+"""The release checks of scripts/tracking_check.py and scripts/speed_path_check.py: which candidates they hold back."""
 
 import importlib.util
 import json
@@ -39,3 +39,13 @@ def test_the_command_exits_non_zero_with_one_line(tmp_path):
     missing = subprocess.run([sys.executable, SCRIPT, tmp_path / "none.json", good], capture_output=True, text=True)
     assert missing.returncode == 1 and "none.json" in missing.stderr and "Traceback" not in missing.stderr
     assert len(missing.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("speed, full, passes", [(0.0728, 0.0784, True), (0.0880, 0.0784, True), (0.0890, 0.0784, False)])
+def test_the_speed_path_check(tmp_path, speed, full, passes):
+    result = tmp_path / "person_statistic.json"
+    result.write_text(json.dumps({"statistics": {"shipped: reported": {"median_abs_rel": speed},
+                                                 "shipped: frame size": {"median_abs_rel": full}}}))
+    run = subprocess.run([sys.executable, SCRIPT.with_name("speed_path_check.py"), result], capture_output=True, text=True)
+    assert (run.returncode == 0) == passes
+    assert len((run.stdout + run.stderr).strip().splitlines()) == 1
