@@ -49,30 +49,34 @@
 # committed in eb53a85) with the same recipe on stage 16's sets plus 8000 new EPFL-like scenes, one
 # per frame (v17-epfl-scenes, seed 317): 50 000 frames, 1 epoch; it passed the selection sets (pooled
 # -0.38 points, -0.57 to -0.20) and was held back in sitting 18 by the new tracking check (ID switches).
-# Stage 18 (this script, defined in sitting 18 before it trains) continues stage 17 (its last step's
-# fp32, committed in 92c603b) with the same recipe on stage 17's sets plus 4000 new robot-camera
-# scenes, one per frame (v18-robot-scenes, seed 318): 54 000 frames, 1 epoch.
-# At the end: bash scripts/check_stage.sh runs/v18-hdesnet stage18 last (release checks), then commit.
+# Stage 18 (defined in sitting 18 before it trained) continued stage 17 (its last step's fp32,
+# committed in 92c603b) with the same recipe on stage 17's sets plus 4000 new robot-camera scenes,
+# one per frame (v18-robot-scenes, seed 318): 54 000 frames, 1 epoch; shipped in sitting 18 (pooled
+# -0.66 points, -0.87 to -0.47).
+# Stage 19 (this script, defined at the end of sitting 18 before it trains) continues stage 18 (its
+# last step's fp32, committed in 25cf245) with the same recipe on stage 18's sets plus 8000 new
+# CAD-60-like scenes, one per frame (v19-cad60-scenes, seed 319): 62 000 frames, 1 epoch.
+# At the end: bash scripts/check_stage.sh runs/v19-hdesnet stage19 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v18-hdesnet}
-# where the stage starts: stage 17's fp32 weights, committed in 92c603b (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage17_fp32.safetensors}
+RUN=${RUN:-$RUNS/v19-hdesnet}
+# where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 92c603b:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show 25cf245:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
-HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage18   # deterministic from the seeds; only missing frames render
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage19   # deterministic from the seeds; only missing frames render
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v15-cad60-near \
     --mix-data $RUNS/data/v16-robot-near $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes \
-    $RUNS/data/v13-cad60-approach $RUNS/data/v17-epfl-scenes $RUNS/data/v18-robot-scenes \
+    $RUNS/data/v13-cad60-approach $RUNS/data/v17-epfl-scenes $RUNS/data/v18-robot-scenes $RUNS/data/v19-cad60-scenes \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
