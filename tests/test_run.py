@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from hdes.cli import main
-from hdes.data.format import frame_paths, read_index, read_rgb
-from hdes.data.synth.generator import FrameRenderer, SynthConfig, generate
+from hdes.data.synth.generator import FrameRenderer, SynthConfig
 from hdes.deploy.predictor import Predictor
 from hdes.perception.demo import approach_warnings, demo
 from hdes.perception.people import Person, find_people, intrinsics_for
