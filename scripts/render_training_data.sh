@@ -4,6 +4,7 @@
 # deterministic from its seed, and a rerun renders only the frames that are missing (5-11 frames/s
 # with 2 workers on a 2-core machine with nothing else running).
 #   bash scripts/render_training_data.sh [stageN|all]     (default: all; N: 8, 9, 11-20)
+#   bash scripts/render_training_data.sh --list stageN    the stage's set folders, one a line; renders nothing
 # The table below is the one record of which sets each stage trains on. Sizes: stage 8 about 45 000
 # frames (2.5 hours on a fresh machine), stage 11 27 000, stage 15 24 000, stage 16 42 000, stage 17
 # 50 000, stage 18 54 000, stage 19 62 000, stage 20 70 000.
@@ -11,6 +12,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
+LIST=false
+if [ "${1:-}" = --list ]; then LIST=true; shift; fi
 WHICH=${1:-all}
 CAD60="--preset cad60"
 EPFL="--preset epfl --width 256 --height 212"
@@ -46,14 +49,14 @@ v20-robot-scenes   | 20                             | $ROBOT $SCENES --frames 40
 "
 STAGES=$(echo "$TABLE" | cut -s -d'|' -f2 | tr ' ' '\n' | grep . | sort -nu | tr '\n' ' ')
 if [ "$WHICH" != all ] && ! [[ " $STAGES " == *" ${WHICH#stage} "* && $WHICH == stage* ]]; then
-  echo "usage: $0 [stageN|all], N one of: $STAGES" >&2
+  echo "usage: $0 [--list] [stageN|all], N one of: $STAGES" >&2
   exit 2
 fi
 while IFS='|' read -r name stages options; do
   name=$(echo $name)
   [ -n "$name" ] || continue
   if [ "$WHICH" = all ] || [[ " $stages " == *" ${WHICH#stage} "* ]]; then
-    $HDES data synth --workers 2 --out "$RUNS/data/$name" $options
+    if $LIST; then echo "$RUNS/data/$name"; else $HDES data synth --workers 2 --out "$RUNS/data/$name" $options; fi
   fi
-done <<< "$TABLE"
-bash scripts/install_real_photos.sh
+done <<< "$TABLE" | if $LIST; then awk '!seen[$0]++'; else cat; fi
+$LIST || bash scripts/install_real_photos.sh
