@@ -78,6 +78,46 @@ def person_scenes(data: Path, results: dict) -> list[str]:
     return [sequence[frame] for frame in results["person_frame_each"]]
 
 
+def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[str]:
+    """Score the fp16 weights file `candidate` against the committed shipped weights on the selection
+    sets (rendered where missing) and, reported only, on `validation` (a data folder and its split);
+    print each set's lines and return the rule's reasons to keep the committed weights (none: it ships)."""
+    reasons = []
+    pooled = {"candidate": [], "committed": [], "scenes": []}
+    sets = []
+    if validation is not None:
+        if (validation[0] / "index.jsonl").is_file():  # absent on a fresh machine that did not train the run
+            sets.append((f"{validation[0]} ({validation[1]}, reported only)", *validation, False))
+        else:
+            print(f"{validation[0]}: not on this machine; its validation split (reported only) is skipped")
+    for name, synth in SELECTION.items():
+        selection = Path(f"runs/selection{synth.frames}-{name}-scenes")
+        generate(synth, selection, workers=2)
+        sets.append((str(selection), selection, "all", True))
+    for label, data, split, decides in sets:
+        new, old = score(candidate, data, split), score(default_model_path(), data, split)
+        for name, results in (("committed", old), ("candidate", new)):
+            print(f"{name}: person distance error {results['person_distance_rel']:.4f}, "
+                  f"People IoU {results['people_iou']:.4f}, RMSE {results['rmse']:.4f} m on {label}")
+        scenes = person_scenes(data, new)
+        if scenes != person_scenes(data, old):
+            raise SystemExit(f"{label}: the two scorings list different people; delete {SCORES} and rerun")
+        low, _ = paired_line(label, new["person_distance_rel_each"], old["person_distance_rel_each"], scenes)
+        if not decides:
+            continue
+        pooled["candidate"].extend(new["person_distance_rel_each"])
+        pooled["committed"].extend(old["person_distance_rel_each"])
+        pooled["scenes"].extend(scenes)
+        if low > 0:
+            reasons.append(f"its person distance error is worse on {label} (interval wholly above 0)")
+        if new["people_iou"] < old["people_iou"] - IOU_DROP_ALLOWED:
+            reasons.append(f"its People IoU is more than {100 * IOU_DROP_ALLOWED:.0f} point lower on {label}")
+    _, high = paired_line("all selection sets pooled", pooled["candidate"], pooled["committed"], pooled["scenes"])
+    if high >= 0:
+        reasons.append("over all selection sets pooled, its interval does not lie wholly below 0")
+    return reasons
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
@@ -87,42 +127,10 @@ def main() -> None:
     print(f"wrote {LATEST}")
     chosen = load_checkpoint(args.run / f"{args.candidate}.pt")
     config = TrainConfig.from_dict(chosen["config"])
-    reasons = []
-    pooled = {"candidate": [], "committed": [], "scenes": []}
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"
         save_weights(candidate, chosen)  # fp16, scored as it would ship
-        sets = []
-        if (Path(config.data) / "index.jsonl").is_file():  # absent on a fresh machine that did not train the run
-            sets.append((f"{config.data} ({config.val_split}, reported only)", Path(config.data), config.val_split,
-                         False))
-        else:
-            print(f"{config.data}: not on this machine; its validation split (reported only) is skipped")
-        for name, synth in SELECTION.items():
-            selection = Path(f"runs/selection{synth.frames}-{name}-scenes")
-            generate(synth, selection, workers=2)
-            sets.append((str(selection), selection, "all", True))
-        for label, data, split, decides in sets:
-            new, old = score(candidate, data, split), score(default_model_path(), data, split)
-            for name, results in (("committed", old), ("candidate", new)):
-                print(f"{name}: person distance error {results['person_distance_rel']:.4f}, "
-                      f"People IoU {results['people_iou']:.4f}, RMSE {results['rmse']:.4f} m on {label}")
-            scenes = person_scenes(data, new)
-            if scenes != person_scenes(data, old):
-                raise SystemExit(f"{label}: the two scorings list different people; delete {SCORES} and rerun")
-            low, _ = paired_line(label, new["person_distance_rel_each"], old["person_distance_rel_each"], scenes)
-            if not decides:
-                continue
-            pooled["candidate"].extend(new["person_distance_rel_each"])
-            pooled["committed"].extend(old["person_distance_rel_each"])
-            pooled["scenes"].extend(scenes)
-            if low > 0:
-                reasons.append(f"its person distance error is worse on {label} (interval wholly above 0)")
-            if new["people_iou"] < old["people_iou"] - IOU_DROP_ALLOWED:
-                reasons.append(f"its People IoU is more than {100 * IOU_DROP_ALLOWED:.0f} point lower on {label}")
-    _, high = paired_line("all selection sets pooled", pooled["candidate"], pooled["committed"], pooled["scenes"])
-    if high >= 0:
-        reasons.append("over all selection sets pooled, its interval does not lie wholly below 0")
+        reasons = judge(candidate, (Path(config.data), config.val_split))
     if reasons:
         print("the committed weights stay: " + "; ".join(reasons))
     else:

@@ -49,3 +49,33 @@ def test_the_speed_path_check(tmp_path, speed, full, passes):
     run = subprocess.run([sys.executable, SCRIPT.with_name("speed_path_check.py"), result], capture_output=True, text=True)
     assert (run.returncode == 0) == passes
     assert len((run.stdout + run.stderr).strip().splitlines()) == 1
+
+
+def _load_script(name: str):
+    sys.path.insert(0, str(SCRIPT.parent))  # the scripts import one another
+    spec = importlib.util.spec_from_file_location(name, SCRIPT.with_name(f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _weights(path: Path, **tensors) -> Path:
+    from hdes.engine.checkpoint import save_weights
+    save_weights(path, {"model": tensors, "config": {"model": "hdesnet"}}, dtype=None)
+    return path
+
+
+def test_averaged_weights_are_the_mean_of_the_floats(tmp_path):
+    import torch
+    from hdes.engine.checkpoint import CheckpointError, load_checkpoint
+    average_weights = _load_script("average_weights")
+    a = _weights(tmp_path / "a.safetensors", w=torch.tensor([1.0, 2.0]), steps=torch.tensor(3))
+    b = _weights(tmp_path / "b.safetensors", w=torch.tensor([3.0, 6.0]), steps=torch.tensor(5))
+    averaged = average_weights.average([load_checkpoint(a), load_checkpoint(b)])
+    assert torch.equal(averaged["model"]["w"], torch.tensor([2.0, 4.0])) and averaged["model"]["steps"].item() == 5
+    other = _weights(tmp_path / "other.safetensors", w=torch.zeros(3), steps=torch.tensor(5))
+    with pytest.raises(CheckpointError, match="other.safetensors"):
+        average_weights.average([load_checkpoint(other), load_checkpoint(a)])
+    run = subprocess.run([sys.executable, SCRIPT.with_name("average_weights.py"), other, a],
+                         capture_output=True, text=True)
+    assert run.returncode == 1 and "other.safetensors" in run.stderr and "Traceback" not in run.stderr

@@ -1,0 +1,61 @@
+"""Average weights of one training trajectory (a "model soup") and judge the average like a stage.
+
+    python scripts/average_weights.py A.safetensors B.safetensors [...] [--out AVERAGE.safetensors]
+
+Every floating-point tensor (batch-norm statistics included) is the uniform mean of the inputs'; the
+others are the last input's. The average is scored in fp16 against the committed shipped weights by
+scripts/publish_weights.py's selection rule, on the same selection sets, and the rule's verdict is
+printed. Nothing in the repository is written; --out keeps the average as fp32 weights, e.g. for
+`hdes train --init` or for scripts/publish_weights.py through a run folder. The inputs must share one
+architecture: stages that continue one another (the fp32 weights that TRAINING.md names by commit).
+Sitting 20 tried stages 18+19 and 17+18+19: docs/TRAINING.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import torch
+
+from hdes.engine.checkpoint import CheckpointError, load_checkpoint, save_weights
+from publish_weights import judge
+
+
+def average(checkpoints: list[dict]) -> dict:
+    """The uniform mean of the checkpoints' floating-point tensors, the rest and the metadata from the last."""
+    last = checkpoints[-1]
+    for checkpoint in checkpoints[:-1]:
+        if checkpoint["model"].keys() != last["model"].keys() or any(
+                checkpoint["model"][k].shape != v.shape for k, v in last["model"].items()):
+            raise CheckpointError(f"{checkpoint['path']}: its tensors do not match {last['path']}'s; "
+                                  f"average only weights of one architecture")
+    model = {k: torch.stack([c["model"][k].float() for c in checkpoints]).mean(0) if v.is_floating_point() else v
+             for k, v in last["model"].items()}
+    return {**last, "model": model, "results": {}, "fusion": None}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("weights", type=Path, nargs="+", help="two or more weights files of one architecture")
+    parser.add_argument("--out", type=Path, help="also keep the average here, as fp32 .safetensors")
+    args = parser.parse_args()
+    if len(args.weights) < 2:
+        parser.error("give two or more weights files to average")
+    try:
+        averaged = average([load_checkpoint(path) for path in args.weights])
+    except CheckpointError as error:
+        raise SystemExit(f"average_weights: {error}") from None
+    if args.out:
+        save_weights(args.out, averaged, dtype=torch.float32)
+        print(f"wrote {args.out}")
+    with tempfile.TemporaryDirectory() as tmp:
+        candidate = Path(tmp) / "average.safetensors"
+        save_weights(candidate, averaged)  # fp16, scored as it would ship
+        reasons = judge(candidate)
+    print("the average would not ship: " + "; ".join(reasons) if reasons else "the average passes the selection rule")
+
+
+if __name__ == "__main__":
+    main()
