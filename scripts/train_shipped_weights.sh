@@ -53,15 +53,22 @@
 # committed in 92c603b) with the same recipe on stage 17's sets plus 4000 new robot-camera scenes,
 # one per frame (v18-robot-scenes, seed 318): 54 000 frames, 1 epoch; shipped in sitting 18 (pooled
 # -0.66 points, -0.87 to -0.47).
-# Stage 19 (this script, defined at the end of sitting 18 before it trains) continues stage 18 (its
-# last step's fp32, committed in 25cf245) with the same recipe on stage 18's sets plus 8000 new
-# CAD-60-like scenes, one per frame (v19-cad60-scenes, seed 319): 62 000 frames, 1 epoch.
-# At the end: bash scripts/check_stage.sh runs/v19-hdesnet stage19 last (release checks), then commit.
+# Stage 19 (defined at the end of sitting 18 before it trained) continued stage 18 (its last step's
+# fp32, committed in 25cf245) with the same recipe on stage 18's sets plus 8000 new CAD-60-like
+# scenes, one per frame (v19-cad60-scenes, seed 319): 62 000 frames, 1 epoch; not shipped (sitting
+# 20: pooled +0.13 points, -0.03 to +0.28; CAD-60-like +0.36 and robot camera +0.40, both worse).
+# Stage 20 (this script, defined in sitting 20 before it trains) starts again from stage 18 (the
+# shipped weights' fp32, committed in 25cf245), with the same recipe, on the sets with the fewest
+# passes: 4000 new EPFL-like and 4000 new robot-camera scenes, one per frame (v20-epfl-scenes, seed
+# 320; v20-robot-scenes, seed 321), stage 19's v19-cad60-scenes, the near-range and approach sets:
+# 30 000 frames, 1 epoch. Its sets are the rows of scripts/render_training_data.sh that name stage 20.
+# At the end: bash scripts/check_stage.sh runs/v20-hdesnet stage20 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-RUN=${RUN:-$RUNS/v19-hdesnet}
+STAGE=stage20
+RUN=${RUN:-$RUNS/v20-hdesnet}
 # where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
 INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
@@ -69,14 +76,14 @@ if [ ! -f "$INIT" ]; then
   git show 25cf245:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
-HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh stage19   # deterministic from the seeds; only missing frames render
+HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh $STAGE   # deterministic from the seeds; only missing frames render
+VALIDATION=$RUNS/data/v15-cad60-near   # its test split is the validation split of every stage since 15
+MIX=$(RUNS=$RUNS bash scripts/render_training_data.sh --list $STAGE | grep -vx "$VALIDATION")
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
-  $HDES train --model hdesnet --model-option refine=true --data $RUNS/data/v15-cad60-near \
-    --mix-data $RUNS/data/v16-robot-near $RUNS/data/v11-cad60-scenes $RUNS/data/v11-epfl-scenes $RUNS/data/v11-robot-scenes \
-    $RUNS/data/v13-cad60-approach $RUNS/data/v17-epfl-scenes $RUNS/data/v18-robot-scenes $RUNS/data/v19-cad60-scenes \
+  $HDES train --model hdesnet --model-option refine=true --data $VALIDATION --mix-data $MIX \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
