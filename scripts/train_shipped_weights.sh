@@ -57,11 +57,12 @@
 # fp32, committed in 25cf245) with the same recipe on stage 18's sets plus 8000 new CAD-60-like
 # scenes, one per frame (v19-cad60-scenes, seed 319): 62 000 frames, 1 epoch; not shipped (sitting
 # 20: pooled +0.13 points, -0.03 to +0.28; CAD-60-like +0.36 and robot camera +0.40, both worse).
-# Stage 20 (this script, defined in sitting 20 before it trains) starts again from stage 18 (the
+# Stage 20 (this script, defined in sitting 20 before it trained) started again from stage 18 (the
 # shipped weights' fp32, committed in 25cf245), with the same recipe, on the sets with the fewest
 # passes: 4000 new EPFL-like and 4000 new robot-camera scenes, one per frame (v20-epfl-scenes, seed
 # 320; v20-robot-scenes, seed 321), stage 19's v19-cad60-scenes, the near-range and approach sets:
-# 30 000 frames, 1 epoch. Its sets are the rows of scripts/render_training_data.sh that name stage 20.
+# 30 000 frames, 1 epoch; not shipped (sitting 20: pooled +0.21 points, +0.04 to +0.35). Its sets
+# are the rows of scripts/render_training_data.sh that name stage 20.
 # At the end: bash scripts/check_stage.sh runs/v20-hdesnet stage20 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
