@@ -27,8 +27,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import torch
 
 from hdes.data.format import IGNORE_LABEL, frame_paths, read_depth_m, read_index, read_mask, read_split, write_text
+from hdes.metrics import depth_errors
 from hdes.models.summary import parse_size
 
 
@@ -59,10 +61,9 @@ def resolution_cap(data: Path, split: str | None, input_hw: tuple[int, int], str
         for stride in strides:
             if valid.any():
                 back = through_grid(depth, valid.astype(np.float32), stride)[valid]
-                truth = depth[valid]
-                squared[stride].append(float(np.mean((back - truth) ** 2)))
-                ratio = np.maximum(back / truth, truth / np.maximum(back, 1e-12))
-                delta1[stride].append(float(np.mean(ratio < 1.25)))
+                errors = depth_errors(torch.from_numpy(back), torch.from_numpy(depth[valid]))
+                squared[stride].append(float(errors["mse"]))
+                delta1[stride].append(float(errors["delta1"]))
             mask = through_grid(person.astype(np.float32), known.astype(np.float32), stride) > 0.5
             intersection[stride] += int((mask & person & known).sum())
             union[stride] += int(((mask | person) & known).sum())

@@ -1,4 +1,6 @@
+import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -6,6 +8,21 @@ import pytest
 
 from hdes.data.format import FORMAT, FrameRecord, Intrinsics, PersonRecord, depth_to_png, write_png, write_text
 from hdes.data.splits import finalize
+
+
+REPOSITORY = Path(__file__).parents[1]
+
+
+def load_script(relative: str):
+    """A repository script (e.g. "scripts/tracking_check.py") as a module; its folder goes on sys.path,
+    since the scripts of one folder import one another."""
+    path = REPOSITORY / relative
+    if str(path.parent) not in sys.path:
+        sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def write_tiny_dataset(root: Path, frames: int = 4, size=(48, 64), seed: int = 0) -> Path:

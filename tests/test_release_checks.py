@@ -1,17 +1,15 @@
 """The release checks of scripts/tracking_check.py and scripts/speed_path_check.py: which candidates they hold back."""
 
-import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from conftest import REPOSITORY, load_script
 
-SCRIPT = Path(__file__).parents[1] / "scripts" / "tracking_check.py"
-spec = importlib.util.spec_from_file_location("tracking_check", SCRIPT)
-tracking_check = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(tracking_check)
+SCRIPT = REPOSITORY / "scripts" / "tracking_check.py"
+tracking_check = load_script("scripts/tracking_check.py")
 
 
 def _result(switches: float, fused_smoothed: float) -> dict:
@@ -51,14 +49,6 @@ def test_the_speed_path_check(tmp_path, speed, full, passes):
     assert len((run.stdout + run.stderr).strip().splitlines()) == 1
 
 
-def _load_script(name: str):
-    sys.path.insert(0, str(SCRIPT.parent))  # the scripts import one another
-    spec = importlib.util.spec_from_file_location(name, SCRIPT.with_name(f"{name}.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def _weights(path: Path, **tensors) -> Path:
     from hdes.engine.checkpoint import save_weights
     save_weights(path, {"model": tensors, "config": {"model": "hdesnet"}}, dtype=None)
@@ -68,7 +58,7 @@ def _weights(path: Path, **tensors) -> Path:
 def test_averaged_weights_are_the_mean_of_the_floats(tmp_path):
     import torch
     from hdes.engine.checkpoint import CheckpointError, load_checkpoint
-    average_weights = _load_script("average_weights")
+    average_weights = load_script("scripts/average_weights.py")
     a = _weights(tmp_path / "a.safetensors", w=torch.tensor([1.0, 2.0]), steps=torch.tensor(3))
     b = _weights(tmp_path / "b.safetensors", w=torch.tensor([3.0, 6.0]), steps=torch.tensor(5))
     averaged = average_weights.average([load_checkpoint(a), load_checkpoint(b)])

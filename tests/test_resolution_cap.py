@@ -1,14 +1,9 @@
 """benchmarks/resolution_cap.py: the truth through a coarser grid, with holes left out of the average."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
+from conftest import load_script
 
-SCRIPT = Path(__file__).parents[1] / "benchmarks" / "resolution_cap.py"
-spec = importlib.util.spec_from_file_location("resolution_cap", SCRIPT)
-resolution_cap = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(resolution_cap)
+resolution_cap = load_script("benchmarks/resolution_cap.py")
 
 
 def test_holes_do_not_pull_the_cells_average_down():
