@@ -1,8 +1,9 @@
 #!/bin/bash
 # The release checks of a finished training stage, and the model card's measurements of it.
-#   bash scripts/check_stage.sh runs/v4-hdesnet stage4 [last|best]
+#   bash scripts/check_stage.sh runs/v4-hdesnet stage4 [last|best|WEIGHTS]
+#   (WEIGHTS: a weights file, e.g. the step scripts/choose_step.py chose from RUN/steps/)
 # 1. publish_weights.py: the latest fp32 weights always; the shipped fp16 weights only if the
-#    candidate passes the selection rule on the two 1600-scene selection sets (see its docstring).
+#    candidate passes the selection rule on the three 1600-scene selection sets (see its docstring).
 # 2. If it was published: its fusion calibration is measured and stored in it (the calibration
 #    clips, benchmarks/tracking_fusion.py --calibrate), then tests/test_run.py (a single-frame person,
 #    the demo clip) must pass with it, and so must the tracking check (scripts/tracking_check.py: the
@@ -17,12 +18,12 @@
 #    committed with the rest, they outlive the run folder (sitting 8 got a fresh machine without stage 8's).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RUN=${1:?usage: check_stage.sh RUN STAGE [last|best]}
-STAGE=${2:?usage: check_stage.sh RUN STAGE [last|best]}
+RUN=${1:?usage: check_stage.sh RUN STAGE [last|best|WEIGHTS]}
+STAGE=${2:?usage: check_stage.sh RUN STAGE [last|best|WEIGHTS]}
 CANDIDATE=${3:-last}
 PYTHON=${PYTHON:-.venv/bin/python}
 SHIPPED=src/hdes/weights/hdesnet_cad60.safetensors
-WEIGHTS=$RUN/$CANDIDATE.pt
+case $CANDIDATE in best|last) WEIGHTS=$RUN/$CANDIDATE.pt ;; *) WEIGHTS=$CANDIDATE ;; esac
 
 $PYTHON scripts/publish_weights.py "$RUN" --candidate "$CANDIDATE"
 if ! git diff --quiet -- $SHIPPED; then

@@ -1,12 +1,12 @@
 """Publish a training run's weights into the repository, as every sitting must before it ends.
 
-    python scripts/publish_weights.py runs/v11-hdesnet [--candidate best|last]
+    python scripts/publish_weights.py runs/v11-hdesnet [--candidate best|last|WEIGHTS]
 
 - checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always (overwritten in
   place): a fresh machine continues with `hdes train --init` from it.
 - src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt (or
-  RUN/last.pt with --candidate last), only if it passes the selection rule against the committed
-  weights. Both are scored on the same frames with `hdes eval`'s code, so each person is scored
+  RUN/last.pt with --candidate last, or a weights file such as the step scripts/choose_step.py
+  chose), only if it passes the selection rule against the committed weights. Both are scored on the same frames with `hdes eval`'s code, so each person is scored
   twice, and a bootstrap over the people (pairs kept together) gives a 95 % interval of the
   difference of the median person distance errors (`hdes.metrics.paired_median_difference`), whole
   scenes resampled (since sitting 14: the EPFL-like frames hold 1-5 people each, who are not
@@ -14,13 +14,13 @@
   1. over the people of all selection sets pooled, the interval lies wholly below zero;
   2. on no set does its own interval lie wholly above zero;
   3. its People IoU is at most 1 point lower on any set.
-  The selection sets: 1600 fresh CAD-60-like, 1600 EPFL-like and (since sitting 16, before stage 16)
-  1600 robot-camera scenes at native resolution, one scene per frame (seeds 8100, 8101 and 8102; the
-  model card's test sets use seeds 9000+, so they never choose the weights). The rule and the first
-  two sets were fixed in sitting 13, before stage 11 or any later stage was scored on them: the
-  400-scene sets used up to stage 11 (seeds 8000 and 8001) gave intervals about ±0.7 points wide,
-  wider than the differences between stages 8-11. The robot set was added after stage 15 won the
-  first two and lost the cross-camera target (1.64x): the rule now sees the camera that target is about.
+  The selection sets: 1600 fresh CAD-60-like, 1600 EPFL-like and 1600 robot-camera scenes at native
+  resolution, one scene per frame. Since sitting 21 they are seeds 8103, 8104 and 8105, rendered new
+  before any weights were scored on them: the shipped stage 18 had been chosen on the sets of seeds
+  8100-8102 (sittings 13-20; the robot set since sitting 16), so its score there was optimistic
+  against every later candidate. Those worn sets are still scored and printed where they are on
+  this machine, but no longer decide. The model card's test sets use seeds 9000+, so they never
+  choose the weights.
   RUN's own validation split is scored and printed too, but does not decide.
 """
 
@@ -44,9 +44,10 @@ from hdes.metrics import paired_median_difference
 
 LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
 SCORES = Path("runs/scores")
-SELECTION = {"cad60": SynthConfig(preset="cad60", frames=1600, seed=8100, sequence_length=1),
-             "epfl": SynthConfig(preset="epfl", frames=1600, seed=8101, sequence_length=1),
-             "robot": SynthConfig(preset="robot", frames=1600, seed=8102, sequence_length=1)}
+SELECTION = {"cad60": SynthConfig(preset="cad60", frames=1600, seed=8103, sequence_length=1),
+             "epfl": SynthConfig(preset="epfl", frames=1600, seed=8104, sequence_length=1),
+             "robot": SynthConfig(preset="robot", frames=1600, seed=8105, sequence_length=1)}
+WORN_SELECTION = [Path(f"runs/selection1600-{name}-scenes") for name in SELECTION]  # seeds 8100-8102
 IOU_DROP_ALLOWED = 0.01  # People IoU, as a fraction
 
 
@@ -78,20 +79,26 @@ def person_scenes(data: Path, results: dict) -> list[str]:
     return [sequence[frame] for frame in results["person_frame_each"]]
 
 
+def selection_folder(name: str, synth: SynthConfig) -> Path:
+    return Path(f"runs/selection{synth.frames}-{name}-{synth.seed}")
+
+
 def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[str]:
     """Score the fp16 weights file `candidate` against the committed shipped weights on the selection
-    sets (rendered where missing) and, reported only, on `validation` (a data folder and its split);
-    print each set's lines and return the rule's reasons to keep the committed weights (none: it ships)."""
+    sets (rendered where missing) and, reported only, on `validation` (a data folder and its split) and
+    the worn selection sets; print each set's lines and return the rule's reasons to keep the committed
+    weights (none: it ships)."""
     reasons = []
     pooled = {"candidate": [], "committed": [], "scenes": []}
     sets = []
-    if validation is not None:
-        if (validation[0] / "index.jsonl").is_file():  # absent on a fresh machine that did not train the run
-            sets.append((f"{validation[0]} ({validation[1]}, reported only)", *validation, False))
+    reported = ([validation] if validation is not None else []) + [(worn, "all") for worn in WORN_SELECTION]
+    for data, split in reported:
+        if (data / "index.jsonl").is_file():  # absent on a fresh machine that did not train the run
+            sets.append((f"{data} ({split}, reported only)", data, split, False))
         else:
-            print(f"{validation[0]}: not on this machine; its validation split (reported only) is skipped")
+            print(f"{data}: not on this machine; its scores (reported only) are skipped")
     for name, synth in SELECTION.items():
-        selection = Path(f"runs/selection{synth.frames}-{name}-scenes")
+        selection = selection_folder(name, synth)
         generate(synth, selection, workers=2)
         sets.append((str(selection), selection, "all", True))
     for label, data, split, decides in sets:
@@ -121,11 +128,13 @@ def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[s
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
-    parser.add_argument("--candidate", default="best", choices=("best", "last"), help="RUN/best.pt or RUN/last.pt")
+    parser.add_argument("--candidate", default="best",
+                        help="best (RUN/best.pt), last (RUN/last.pt) or a weights file, e.g. RUN/steps/step1000.safetensors")
     args = parser.parse_args()
     save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
     print(f"wrote {LATEST}")
-    chosen = load_checkpoint(args.run / f"{args.candidate}.pt")
+    chosen = load_checkpoint(args.run / f"{args.candidate}.pt" if args.candidate in ("best", "last")
+                             else Path(args.candidate))
     config = TrainConfig.from_dict(chosen["config"])
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"

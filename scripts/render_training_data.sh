@@ -3,11 +3,11 @@
 # that the stage can start; scripts/train_shipped_weights.sh calls it first. Every set is
 # deterministic from its seed, and a rerun renders only the frames that are missing (5-11 frames/s
 # with 2 workers on a 2-core machine with nothing else running).
-#   bash scripts/render_training_data.sh [stageN|all]     (default: all; N: 8, 9, 11-20)
+#   bash scripts/render_training_data.sh [stageN|all]     (default: all; N: 8, 9, 11-21)
 #   bash scripts/render_training_data.sh --list stageN    the stage's set folders, one a line; renders nothing
 # The table below is the one record of which sets each stage trains on. Sizes: stage 8 about 45 000
 # frames (2.5 hours on a fresh machine), stage 11 27 000, stage 15 24 000, stage 16 42 000, stage 17
-# 50 000, stage 18 54 000, stage 19 62 000, stage 20 30 000.
+# 50 000, stage 18 54 000, stage 19 62 000, stages 20 and 21 30 000.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
@@ -37,15 +37,15 @@ v11-robot-scenes   | 11 15                          | $ROBOT $SCENES --frames 20
 v11-cad60-scenes   | 12 13 14 16 17 18 19           | $CAD60 $SCENES --frames 16000 --seed 310
 v11-epfl-scenes    | 12 13 14 16 17 18 19           | $EPFL $SCENES --frames 8000 --seed 311
 v11-robot-scenes   | 12 13 14 16 17 18 19           | $ROBOT $SCENES --frames 4000 --seed 312
-v13-cad60-approach | 13 14 15 16 17 18 19 20        | $CAD60 --scenario approach --frames 4000 --seed 313
+v13-cad60-approach | 13 14 15 16 17 18 19 20 21     | $CAD60 --scenario approach --frames 4000 --seed 313
 v14-cad60-approach | 14                             | $CAD60 --scenario approach --frames 8000 --seed 314
-v15-cad60-near     | 15 16 17 18 19 20              | $CAD60 $NEAR --frames 6000 --seed 315
-v16-robot-near     | 16 17 18 19 20                 | $ROBOT $NEAR --frames 4000 --seed 316
+v15-cad60-near     | 15 16 17 18 19 20 21           | $CAD60 $NEAR --frames 6000 --seed 315
+v16-robot-near     | 16 17 18 19 20 21              | $ROBOT $NEAR --frames 4000 --seed 316
 v17-epfl-scenes    | 17 18 19                       | $EPFL $SCENES --frames 8000 --seed 317
 v18-robot-scenes   | 18 19                          | $ROBOT $SCENES --frames 4000 --seed 318
-v19-cad60-scenes   | 19 20                          | $CAD60 $SCENES --frames 8000 --seed 319
-v20-epfl-scenes    | 20                             | $EPFL $SCENES --frames 4000 --seed 320
-v20-robot-scenes   | 20                             | $ROBOT $SCENES --frames 4000 --seed 321
+v19-cad60-scenes   | 19 20 21                       | $CAD60 $SCENES --frames 8000 --seed 319
+v20-epfl-scenes    | 20 21                          | $EPFL $SCENES --frames 4000 --seed 320
+v20-robot-scenes   | 20 21                          | $ROBOT $SCENES --frames 4000 --seed 321
 "
 STAGES=$(echo "$TABLE" | cut -s -d'|' -f2 | tr ' ' '\n' | grep . | sort -nu | tr '\n' ' ')
 if [ "$WHICH" != all ] && ! [[ " $STAGES " == *" ${WHICH#stage} "* && $WHICH == stage* ]]; then

@@ -57,19 +57,23 @@
 # fp32, committed in 25cf245) with the same recipe on stage 18's sets plus 8000 new CAD-60-like
 # scenes, one per frame (v19-cad60-scenes, seed 319): 62 000 frames, 1 epoch; not shipped (sitting
 # 20: pooled +0.13 points, -0.03 to +0.28; CAD-60-like +0.36 and robot camera +0.40, both worse).
-# Stage 20 (this script, defined in sitting 20 before it trained) started again from stage 18 (the
-# shipped weights' fp32, committed in 25cf245), with the same recipe, on the sets with the fewest
-# passes: 4000 new EPFL-like and 4000 new robot-camera scenes, one per frame (v20-epfl-scenes, seed
-# 320; v20-robot-scenes, seed 321), stage 19's v19-cad60-scenes, the near-range and approach sets:
-# 30 000 frames, 1 epoch; not shipped (sitting 20: pooled +0.21 points, +0.04 to +0.35). Its sets
-# are the rows of scripts/render_training_data.sh that name stage 20.
-# At the end: bash scripts/check_stage.sh runs/v20-hdesnet stage20 last (release checks), then commit.
+# Stage 20 (defined in sitting 20 before it trained) started again from stage 18 (the shipped
+# weights' fp32, committed in 25cf245), with the same recipe, on the sets with the fewest passes: 4000
+# new EPFL-like and 4000 new robot-camera scenes, one per frame (v20-epfl-scenes, seed 320;
+# v20-robot-scenes, seed 321), stage 19's v19-cad60-scenes, the near-range and approach sets: 30 000
+# frames, 1 epoch; not shipped (sitting 20: pooled +0.21 points, +0.04 to +0.35).
+# Stage 21 (this script, defined in sitting 21 before it trained) is stage 20 at a quarter of the
+# peak learning rate (5e-5): from stage 18 on stage 20's sets, a refinement rather than a move (stage
+# 19 moved the weights 11 % of their norm). It keeps the fp32 weights of every validated step
+# (--keep-validated) so that the step is chosen on fresh scenes, not on the near-range split. Its
+# sets are the rows of scripts/render_training_data.sh that name stage 21.
+# At the end: bash scripts/check_stage.sh runs/v21-hdesnet stage21 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage20
-RUN=${RUN:-$RUNS/v20-hdesnet}
+STAGE=stage21
+RUN=${RUN:-$RUNS/v21-hdesnet}
 # where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
 INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
@@ -85,9 +89,9 @@ if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --model-option refine=true --data $VALIDATION --mix-data $MIX \
-    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
+    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-5e-5} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 \
-    --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --seed 0
+    --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --keep-validated --seed 0
 fi

@@ -1,4 +1,4 @@
-"""The release checks of scripts/tracking_check.py and scripts/speed_path_check.py: which candidates they hold back."""
+"""The release checks of the scripts that judge a stage: tracking_check, speed_path_check, average_weights, choose_step."""
 
 import json
 import subprocess
@@ -69,3 +69,16 @@ def test_averaged_weights_are_the_mean_of_the_floats(tmp_path):
     run = subprocess.run([sys.executable, SCRIPT.with_name("average_weights.py"), other, a],
                          capture_output=True, text=True)
     assert run.returncode == 1 and "other.safetensors" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_the_kept_steps_are_taken_in_the_order_of_their_step(tmp_path):
+    choose_step = load_script("scripts/choose_step.py")
+    steps = tmp_path / "steps"
+    steps.mkdir()
+    for name in ("step1000.safetensors", "step250.safetensors", "step1687.safetensors", "step500.tmp",
+                 ".step750.safetensors.x.tmp"):
+        (steps / name).touch()
+    assert [p.name for p in choose_step.step_files(tmp_path)] == [
+        "step250.safetensors", "step1000.safetensors", "step1687.safetensors"]
+    with pytest.raises(SystemExit, match="--keep-validated"):
+        choose_step.step_files(tmp_path / "elsewhere")

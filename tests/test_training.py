@@ -58,6 +58,19 @@ def test_tiny_run_learns_and_writes_checkpoints(synth_set, tmp_path):
     assert saved["recipe"]["epochs"] == 6 and saved["model_options"] == TINY_MODEL
 
 
+def test_kept_validated_steps_hold_the_weights_of_their_step(synth_set, tmp_path):
+    result = train(config(synth_set, tmp_path / "run", recipe=resolve_recipe("quick", epochs=2, batch_size=4, lr=3e-3),
+                          val_every_steps=3, keep_validated=True), progress=False)
+    kept = sorted(p.name for p in (tmp_path / "run" / "steps").glob("*.safetensors"))
+    assert kept == ["step10.safetensors", "step3.safetensors", "step5.safetensors", "step6.safetensors",
+                    "step9.safetensors"]  # every 3 steps within an epoch, and each epoch's end (5 batches each)
+    last, _ = model_from_checkpoint(tmp_path / "run" / "steps" / "step10.safetensors")
+    for name, tensor in result.model.state_dict().items():
+        assert torch.equal(last.state_dict()[name], tensor), name
+    first, _ = model_from_checkpoint(tmp_path / "run" / "steps" / "step3.safetensors")
+    assert not all(torch.equal(first.state_dict()[n], t) for n, t in result.model.state_dict().items())
+
+
 def test_existing_run_is_not_overwritten(synth_set, tmp_path, capsys):
     args = ["train", "--data", str(synth_set), "--out", str(tmp_path / "run"), "--width-mult", "0.25",
             "--epochs", "1", "--batch-size", "4", "--workers", "0", "--max-steps", "1"]

@@ -107,6 +107,8 @@ class TrainConfig:
     val_metric: str = _opt("rmse", "picks RUN/best.pt", choices=tuple(VAL_METRICS))
     val_every_steps: int = _opt(0, "also validate every N steps (0: once per epoch)")
     ckpt_every_steps: int = _opt(200, "write RUN/last.pt every N steps")
+    keep_validated: bool = _opt(False, "also keep the fp32 weights of every validated step as "
+                                       "RUN/steps/stepN.safetensors, to choose a step later on other data")
     init: str | None = _opt(None, "start from a checkpoint's weights", cli=False)
 
     def __post_init__(self) -> None:

@@ -26,7 +26,7 @@ from ..data.transforms import Transform, TransformConfig
 from ..losses import LossConfig, total_loss
 from ..models import build
 from .checkpoint import (CheckpointError, load_checkpoint, load_weights, restore_rng, rng_state,
-                         save_checkpoint)
+                         save_checkpoint, save_weights)
 from .config import VAL_METRICS, TrainConfig
 from .data import AugmentedDataset, EpochSampler
 from .distributed import Runtime, mean_across, setup
@@ -233,6 +233,8 @@ def validate_and_checkpoint(state: TrainState, config: TrainConfig, val_loader: 
         save_checkpoint(out / "last.pt", state.payload(config))
         if improved:
             save_checkpoint(out / "best.pt", state.payload(config))
+        if config.keep_validated:
+            save_weights(out / "steps" / f"step{state.global_step}.safetensors", state.payload(config), dtype=None)
     if runtime.is_main and progress:
         r = state.results
         tqdm.write(f"epoch {state.epoch}, step {state.global_step}: RMSE {_fmt(r.get('rmse'))} m, "
