@@ -9,7 +9,8 @@ Clips: the demo clip (`hdes demo`: approach scenario, seed 3, 60 frames) and --c
 CAD-60-like clips (random scenario, seeds --first-seed onwards, never used for training), each run
 through `hdes run` (JSON lines only) with the camera's intrinsics and mounting (height and pitch)
 known, as a robot knows them (`--pitch-unknown`: the height only). `--calibrate` measures on the
-calibration clips (seeds 9200+, no demo clip) and stores each source's "rel_sigma" and "median_rel_bias" in the weights
+calibration clips (seeds 9200+, no demo clip) and stores each source's "rel_sigma" and "median_rel_bias" in the weights,
+and its bias over the person-frames cut by the bottom edge where it has at least 30 of them
 (`hdes.perception.geometry.FusionCalibration`); the reported clips start at 9100. The development
 clips, for choosing settings: `--clips 6 --frames 60 --scenario approach --first-seed 9300 --no-demo`.
 `--clips-dir runs/tracking_clips` keeps the rendered clips, so that a rerun with other weights or
@@ -37,6 +38,7 @@ from hdes.perception.scoring import PeopleScore, score_people
 from hdes.perception.tracking import TrackerConfig
 
 REPORT_SEED, CALIBRATION_SEED = 9100, 9200  # first seeds of the reported and the calibration clips
+CUT_BIAS_MIN_FRAMES = 30  # person-frames cut by the bottom edge a source needs for a bias of its own there
 
 
 def score_clip(config: SynthConfig, predictor: Predictor, clip: Path, out: Path, workers: int,
@@ -125,6 +127,8 @@ def main() -> None:
         calibration = FusionCalibration.from_dict({  # from_dict validates what is written
             "rel_sigma": {s: measured["rel_sigma"][s] for s in sources},
             "rel_bias": {s: measured["median_rel_bias"][s] for s in sources},
+            "rel_bias_cut": {s: measured["median_rel_bias_cut"][s] for s in sources
+                             if measured["estimates_cut"][s] >= CUT_BIAS_MIN_FRAMES},
             "measured_on": f"{name}: {measured['person_frames']} person-frames"}).to_dict()
         write_fusion_calibration(weights, calibration)
         results["calibration"] = calibration

@@ -258,6 +258,16 @@ def test_fusion_divides_each_sources_measured_bias_out():
     assert distance == pytest.approx(4.0) and used == ("network", "ground_plane")
 
 
+def test_people_cut_by_the_bottom_edge_get_their_own_bias_where_measured():
+    from hdes.perception.geometry import FusionCalibration, fuse_distances
+
+    calibration = FusionCalibration({"network": 0.1, "floor_scale": 0.05}, {"network": 0.02, "floor_scale": 0.01},
+                                    rel_bias_cut={"floor_scale": -0.06})
+    assert fuse_distances({"floor_scale": 2.82}, calibration, cut=True)[0] == pytest.approx(3.0)
+    assert fuse_distances({"floor_scale": 3.03}, calibration, cut=False)[0] == pytest.approx(3.0)
+    assert fuse_distances({"network": 3.06}, calibration, cut=True)[0] == pytest.approx(3.0)  # none of its own: rel_bias
+
+
 GOOD_SIGMA = {"network": 0.1, "ground_plane": 0.05, "height_prior": 0.2}
 
 
@@ -267,6 +277,8 @@ GOOD_SIGMA = {"network": 0.1, "ground_plane": 0.05, "height_prior": 0.2}
     ({"rel_sigma": {**GOOD_SIGMA, "network": float("nan")}}, "NaN"),
     ({"rel_sigma": GOOD_SIGMA, "rel_bias": {"network": 0.7}}, "a bias beyond 50 %"),
     ({"rel_sigma": GOOD_SIGMA, "rel_bias": {"lidar": 0.1}}, "an unknown source"),
+    ({"rel_sigma": GOOD_SIGMA, "rel_bias_cut": {"floor_scale": -0.6}}, "a cut bias beyond 50 %"),
+    ({"rel_sigma": GOOD_SIGMA, "rel_bias_cut": {"lidar": 0.1}}, "a cut bias of an unknown source"),
     ({"rel_sigma": GOOD_SIGMA, "sigma": 1}, "an unknown key"),
     ({"rel_sigma": "0.1"}, "not a table"),
 ])
@@ -301,6 +313,7 @@ def test_demo_distances_match_ground_truth(demo_run):
     by_edge = result["fused_smoothed_by_bottom_edge"]  # the same person-frames, by whether the feet are in view
     assert set(by_edge) <= {"feet in view", "feet out of view"}
     assert sum(group["person_frames"] for group in by_edge.values()) == score.matched
+    assert result["estimates_cut"]["fused_smoothed"] == by_edge.get("feet out of view", {}).get("person_frames", 0)
     by_distance = result["by_true_distance"]  # and by how far they truly are
     assert sum(group["person_frames"] for group in by_distance.values()) == score.matched
     records = [json.loads(line) for line in (out / "people.jsonl").read_text().splitlines()]

@@ -33,7 +33,10 @@ class FusionCalibration:
     rel_sigma: robust spread (1.4826 * median absolute deviation of (estimate - truth) / truth); a
     source without one (weights calibrated before the source existed) is measured, not fused.
     rel_bias: median (estimate - truth) / truth, divided out before fusing (0 where absent).
-    Both are measured by `benchmarks/tracking_fusion.py --calibrate` on the CAD-60-like
+    rel_bias_cut: the same over the person-frames whose box reaches the image's bottom edge (the
+    feet out of view, `cut_by_bottom_edge`), divided out there instead of rel_bias: people cut by
+    the edge stand near the camera, where the network reads them too near (since sitting 21).
+    All are measured by `benchmarks/tracking_fusion.py --calibrate` on the CAD-60-like
     calibration clips (seeds 9200+) with the camera's mounting known, and travel in the
     weights' metadata (and every export of them): they belong to those weights' masks and depth.
     """
@@ -41,10 +44,13 @@ class FusionCalibration:
     rel_sigma: dict[str, float]
     rel_bias: dict[str, float] = field(default_factory=dict)
     measured_on: str = ""
+    rel_bias_cut: dict[str, float] = field(default_factory=dict)
 
-    def corrected(self, source: str, distance_m: float) -> float:
-        """A source's distance with its measured bias divided out (m)."""
-        return distance_m / (1.0 + self.rel_bias.get(source, 0.0))
+    def corrected(self, source: str, distance_m: float, cut: bool = False) -> float:
+        """A source's distance with its measured bias divided out (m); cut: the person's box reaches
+        the bottom edge (rel_bias_cut then, where measured)."""
+        bias = self.rel_bias_cut.get(source) if cut else None
+        return distance_m / (1.0 + (self.rel_bias.get(source, 0.0) if bias is None else bias))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -54,15 +60,16 @@ class FusionCalibration:
         """The calibration a weights file carries; ValueError naming what is wrong."""
         try:
             calibration = FusionCalibration(**data)
-            sigma, bias = dict(calibration.rel_sigma), dict(calibration.rel_bias)
+            sigma, biases = dict(calibration.rel_sigma), (dict(calibration.rel_bias), dict(calibration.rel_bias_cut))
         except (TypeError, ValueError):
-            sigma, bias = {}, {}
+            sigma, biases = {}, ({}, {})
         sigma_ok = "network" in sigma and set(sigma) <= set(DISTANCE_SOURCES) and all(
             _finite(v) and v > 0 for v in sigma.values())
-        bias_ok = set(bias) <= set(DISTANCE_SOURCES) and all(_finite(v) and abs(v) < 0.5 for v in bias.values())
+        bias_ok = all(set(bias) <= set(DISTANCE_SOURCES) and all(_finite(v) and abs(v) < 0.5 for v in bias.values())
+                      for bias in biases)
         if not (sigma_ok and bias_ok):
             raise ValueError(f"fusion calibration {data!r}: needs a positive rel_sigma for the network and "
-                             f"any of {', '.join(DISTANCE_SOURCES[1:])}, and rel_bias within +-0.5; recalibrate the "
+                             f"any of {', '.join(DISTANCE_SOURCES[1:])}, and rel_bias and rel_bias_cut within +-0.5; recalibrate the "
                              f"weights with benchmarks/tracking_fusion.py --calibrate")
         return calibration
 
@@ -234,11 +241,12 @@ def floor_scale(depth_m: np.ndarray, person_mask: np.ndarray, floor_depth_m: np.
     return float(np.median(ratio)) if len(ratio) >= MIN_FLOOR_PIXELS else None
 
 
-def fuse_distances(estimates: dict[str, float | None], calibration: FusionCalibration = DEFAULT_FUSION
-                   ) -> tuple[float, float, tuple[str, ...]]:
+def fuse_distances(estimates: dict[str, float | None], calibration: FusionCalibration = DEFAULT_FUSION,
+                   cut: bool = False) -> tuple[float, float, tuple[str, ...]]:
     """Inverse-variance weighted distance from the available sources.
 
     estimates: source -> distance (m) or None; sources without a calibrated spread are left out.
+    cut: the person's box reaches the image's bottom edge (`FusionCalibration.rel_bias_cut`).
     Each source's measured bias is divided out first, and its standard deviation is
     calibration.rel_sigma[source] times the corrected estimate. The anchor is floor_scale where
     given, else the network: floor_scale is the network's measurement rescaled, so the two are
@@ -247,7 +255,7 @@ def fuse_distances(estimates: dict[str, float | None], calibration: FusionCalibr
     Returns (distance_m, its standard deviation in m, the sources used).
     """
     rel_sigma = calibration.rel_sigma
-    given = {name: calibration.corrected(name, d) for name, d in estimates.items()
+    given = {name: calibration.corrected(name, d, cut) for name, d in estimates.items()
              if d is not None and d > 0 and math.isfinite(d) and name in rel_sigma}
     anchor = "floor_scale" if "floor_scale" in given else "network"
     if anchor == "floor_scale":

@@ -17,7 +17,8 @@ import numpy as np
 from ..cameras import DEFAULT_CAMERA
 from ..deploy.processing import Prediction
 from .geometry import (DEFAULT_FUSION, DISTANCE_SOURCES, FusionCalibration, GroundPlane, check_camera_height,
-                       fit_ground_plane, floor_scale, foot_distance, fuse_distances, height_prior_distance)
+                       cut_by_bottom_edge, fit_ground_plane, floor_scale, foot_distance, fuse_distances,
+                       height_prior_distance)
 from .people import PeopleConfig, Person, find_people, intrinsics_for
 from .tracking import PersonTracker, TrackerConfig
 
@@ -166,7 +167,8 @@ class Perception:
                                        if whole else None)
             sources["floor_scale"] = None if floor_factor is None else floor_factor * network
         fused = self.config.fuse_sources
-        distance, sigma, used = fuse_distances({name: sources[name] for name in fused if name in sources}, self.fusion)
+        distance, sigma, used = fuse_distances({name: sources[name] for name in fused if name in sources}, self.fusion,
+                                               cut=cut_by_bottom_edge(person.bbox, prediction.frame_hw[0]))
         scale = distance / network
         x, y, z = person.centroid_m
         position = (x / z * distance, y / z * distance, distance)  # the centroid's ray at the fused distance

@@ -35,6 +35,8 @@ class PeopleScore:
     by_sources: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     # the same by whether the predicted box reaches the image's bottom edge ("feet out of view": no floor)
     by_bottom_edge: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    # each source's errors over the person-frames whose box reaches the bottom edge (FusionCalibration.rel_bias_cut)
+    cut_relative_errors: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     # (network error, reported error) of each matched person-frame, by the bin of its true distance
     by_true_distance: dict[str, list[tuple[float, float]]] = field(default_factory=lambda: defaultdict(list))
     velocity_errors_mps: list[float] = field(default_factory=list)  # predicted - true, every tracked person
@@ -46,7 +48,8 @@ class PeopleScore:
         for name in ("person_frames", "matched", "missed", "false", "id_switches"):
             setattr(self, name, getattr(self, name) + getattr(other, name))
         for mine, theirs in ((self.relative_errors, other.relative_errors), (self.by_sources, other.by_sources),
-                             (self.by_bottom_edge, other.by_bottom_edge), (self.by_true_distance, other.by_true_distance)):
+                             (self.by_bottom_edge, other.by_bottom_edge), (self.by_true_distance, other.by_true_distance),
+                             (self.cut_relative_errors, other.cut_relative_errors)):
             for name, values in theirs.items():
                 mine[name].extend(values)
         self.velocity_errors_mps += other.velocity_errors_mps
@@ -67,6 +70,8 @@ class PeopleScore:
             "missed_per_100": round(self.missed * per_100, 1), "false_per_100": round(self.false * per_100, 1),
             "median_abs_rel": {name: _median_abs(self.relative_errors[name]) for name in DISTANCES},
             "median_rel_bias": {name: _median(self.relative_errors[name]) for name in DISTANCES},
+            "median_rel_bias_cut": {name: _median(self.cut_relative_errors[name]) for name in DISTANCES},
+            "estimates_cut": {name: len(self.cut_relative_errors[name]) for name in DISTANCES},
             "rel_sigma": {name: _robust_sigma(self.relative_errors[name]) for name in DISTANCES},
             "estimates": {name: len(self.relative_errors[name]) for name in DISTANCES},
             "fused_smoothed_by_sources": {name: {"median_abs_rel": _median_abs(values), "person_frames": len(values)}
@@ -152,8 +157,11 @@ def score_people(records: list[dict], truth: list[FrameRecord], frame_dt_s: floa
                 score.relative_errors[name].append(error)
             reported_error = errors["fused_smoothed"]
             score.by_sources["+".join(person["distance_sources"])].append(reported_error)
-            edge = "feet out of view" if cut_by_bottom_edge(person["bbox"], truth[step].height) else "feet in view"
-            score.by_bottom_edge[edge].append(reported_error)
+            cut = cut_by_bottom_edge(person["bbox"], truth[step].height)
+            score.by_bottom_edge["feet out of view" if cut else "feet in view"].append(reported_error)
+            if cut:
+                for name, error in errors.items():
+                    score.cut_relative_errors[name].append(error)
             score.by_true_distance[_distance_bin(true.distance_m)].append((errors["network"], reported_error))
             series = true_distance[true.id]
             if person["radial_velocity_mps"] is None or step - 1 not in series or step + 1 not in series:
