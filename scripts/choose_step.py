@@ -23,7 +23,7 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from publish_weights import score
+from publish_weights import scene_set_folder, score
 
 from hdes.data.format import write_text
 from hdes.data.synth.generator import SynthConfig, generate
@@ -35,12 +35,17 @@ STEP_CHOICE = {"cad60": SynthConfig(preset="cad60", frames=400, seed=8200, seque
                "robot": SynthConfig(preset="robot", frames=400, seed=8202, sequence_length=1)}
 
 
+def step_of(path: Path) -> int:
+    """N of RUN/steps/stepN.safetensors."""
+    return int(path.stem.removeprefix("step"))
+
+
 def step_files(run: Path) -> list[Path]:
     """RUN/steps/stepN.safetensors, in the order of N."""
     files = [path for path in (run / "steps").glob("step*.safetensors") if re.fullmatch(r"step\d+", path.stem)]
     if not files:
         raise SystemExit(f"{run}/steps: no kept weights; train the run with --keep-validated")
-    return sorted(files, key=lambda path: int(path.stem[4:]))
+    return sorted(files, key=step_of)
 
 
 def draw(rows: list[dict], shipped: dict, run: Path, out: Path) -> None:
@@ -70,9 +75,8 @@ def main() -> None:
     parser.add_argument("run", type=Path)
     parser.add_argument("--figure", type=Path, help="also draw the steps' errors into this PNG")
     args = parser.parse_args()
-    sets = {}
+    sets = {name: scene_set_folder("stepchoice", name, synth) for name, synth in STEP_CHOICE.items()}
     for name, synth in STEP_CHOICE.items():
-        sets[name] = Path(f"runs/stepchoice{synth.frames}-{name}-{synth.seed}")
         generate(synth, sets[name], workers=2)
 
     def row(label: str, fp16: Path) -> dict:
@@ -87,9 +91,10 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for path in step_files(args.run):
-            fp16 = Path(tmp) / f"{path.stem}.safetensors"
+            step = step_of(path)
+            fp16 = Path(tmp) / path.name
             save_weights(fp16, load_checkpoint(path))
-            rows.append({"weights": str(path), "step": int(path.stem[4:]), **row(f"step {path.stem[4:]}", fp16)})
+            rows.append({"weights": str(path), "step": step, **row(f"step {step}", fp16)})
     chosen = min(rows, key=lambda row: row["pooled"])
     write_text(args.run / "steps" / "choice.json",
                json.dumps({"chosen": chosen, "steps": rows, "shipped": shipped}, indent=2) + "\n")

@@ -79,8 +79,9 @@ def person_scenes(data: Path, results: dict) -> list[str]:
     return [sequence[frame] for frame in results["person_frame_each"]]
 
 
-def selection_folder(name: str, synth: SynthConfig) -> Path:
-    return Path(f"runs/selection{synth.frames}-{name}-{synth.seed}")
+def scene_set_folder(kind: str, name: str, synth: SynthConfig) -> Path:
+    """Where a set of fresh scenes used for choosing is rendered, e.g. runs/selection1600-cad60-8103."""
+    return Path(f"runs/{kind}{synth.frames}-{name}-{synth.seed}")
 
 
 def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[str]:
@@ -98,7 +99,7 @@ def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[s
         else:
             print(f"{data}: not on this machine; its scores (reported only) are skipped")
     for name, synth in SELECTION.items():
-        selection = selection_folder(name, synth)
+        selection = scene_set_folder("selection", name, synth)
         generate(synth, selection, workers=2)
         sets.append((str(selection), selection, "all", True))
     for label, data, split, decides in sets:

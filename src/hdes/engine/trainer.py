@@ -230,11 +230,12 @@ def validate_and_checkpoint(state: TrainState, config: TrainConfig, val_loader: 
     out = Path(config.out)
     improved = improved or not (out / "best.pt").exists()  # a run always has a best.pt
     if runtime.is_main:
-        save_checkpoint(out / "last.pt", state.payload(config))
+        payload = state.payload(config)
+        save_checkpoint(out / "last.pt", payload)
         if improved:
-            save_checkpoint(out / "best.pt", state.payload(config))
+            save_checkpoint(out / "best.pt", payload)
         if config.keep_validated:
-            save_weights(out / "steps" / f"step{state.global_step}.safetensors", state.payload(config), dtype=None)
+            save_weights(out / "steps" / f"step{state.global_step}.safetensors", payload, dtype=None)
     if runtime.is_main and progress:
         r = state.results
         tqdm.write(f"epoch {state.epoch}, step {state.global_step}: RMSE {_fmt(r.get('rmse'))} m, "
