@@ -44,10 +44,14 @@ from hdes.metrics import paired_median_difference
 
 LATEST = Path("checkpoints/hdesnet_latest_fp32.safetensors")
 SCORES = Path("runs/scores")
-SELECTION = {"cad60": SynthConfig(preset="cad60", frames=1600, seed=8103, sequence_length=1),
-             "epfl": SynthConfig(preset="epfl", frames=1600, seed=8104, sequence_length=1),
-             "robot": SynthConfig(preset="robot", frames=1600, seed=8105, sequence_length=1)}
-WORN_SELECTION = [Path(f"runs/selection1600-{name}-scenes") for name in SELECTION]  # seeds 8100-8102
+#: the sets that decide (since sitting 22 their people have WHO-calibrated bodies, as real people do)
+SELECTION = {"cad60": SynthConfig(preset="cad60", frames=1600, seed=8103, sequence_length=1, body_heights="who"),
+             "epfl": SynthConfig(preset="epfl", frames=1600, seed=8104, sequence_length=1, body_heights="who"),
+             "robot": SynthConfig(preset="robot", frames=1600, seed=8105, sequence_length=1, body_heights="who")}
+#: reported only: the same scenes with the bodies drawn uniformly (sitting 21's selection sets), and the
+#: worn sets of seeds 8100-8102, on which stage 18 was chosen
+REPORTED_SELECTION = [Path(f"runs/selection1600-{name}-{synth.seed}") for name, synth in SELECTION.items()] + [
+    Path(f"runs/selection1600-{name}-scenes") for name in SELECTION]
 IOU_DROP_ALLOWED = 0.01  # People IoU, as a fraction
 
 
@@ -80,8 +84,10 @@ def person_scenes(data: Path, results: dict) -> list[str]:
 
 
 def scene_set_folder(kind: str, name: str, synth: SynthConfig) -> Path:
-    """Where a set of fresh scenes used for choosing is rendered, e.g. runs/selection1600-cad60-8103."""
-    return Path(f"runs/{kind}{synth.frames}-{name}-{synth.seed}")
+    """Where a set of fresh scenes used for choosing is rendered, e.g. runs/selection1600-cad60-8103-who
+    (without -who for the bodies drawn uniformly)."""
+    bodies = "" if synth.body_heights == "uniform" else f"-{synth.body_heights}"
+    return Path(f"runs/{kind}{synth.frames}-{name}-{synth.seed}{bodies}")
 
 
 def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[str]:
@@ -92,7 +98,7 @@ def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[s
     reasons = []
     pooled = {"candidate": [], "committed": [], "scenes": []}
     sets = []
-    reported = ([validation] if validation is not None else []) + [(worn, "all") for worn in WORN_SELECTION]
+    reported = ([validation] if validation is not None else []) + [(data, "all") for data in REPORTED_SELECTION]
     for data, split in reported:
         if (data / "index.jsonl").is_file():  # absent on a fresh machine that did not train the run
             sets.append((f"{data} ({split}, reported only)", data, split, False))

@@ -3,11 +3,12 @@
 # that the stage can start; scripts/train_shipped_weights.sh calls it first. Every set is
 # deterministic from its seed, and a rerun renders only the frames that are missing (5-11 frames/s
 # with 2 workers on a 2-core machine with nothing else running).
-#   bash scripts/render_training_data.sh [stageN|all]     (default: all; N: 8, 9, 11-21)
+#   bash scripts/render_training_data.sh [stageN|all]     (default: all; N: 8, 9, 11-22)
 #   bash scripts/render_training_data.sh --list stageN    the stage's set folders, one a line; renders nothing
 # The table below is the one record of which sets each stage trains on. Sizes: stage 8 about 45 000
 # frames (2.5 hours on a fresh machine), stage 11 27 000, stage 15 24 000, stage 16 42 000, stage 17
-# 50 000, stage 18 54 000, stage 19 62 000, stages 20 and 21 30 000.
+# 50 000, stage 18 54 000, stage 19 62 000, stages 20 and 21 30 000, stage 22 18 000 (the first
+# parts of stage 20's scenes, their people with WHO-calibrated bodies).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
@@ -20,6 +21,7 @@ EPFL="--preset epfl --width 256 --height 212"
 ROBOT="--preset robot --width 320 --height 240"
 SCENES="--sequence-length 1"      # one scene per frame, as the test sets
 NEAR="--sequence-length 5 --person-distance 0.4 2.5"   # people near the camera, cut by the bottom edge
+WHO="--body-heights who"          # people's ages and heights as anny's WHO calibration has them (since stage 22)
 # set | the stages that train on it | its `hdes data synth` options
 TABLE="
 v3-cad60           | 8 9 11 12 13 14                | $CAD60 --frames 3000 --seed 300
@@ -46,6 +48,12 @@ v18-robot-scenes   | 18 19                          | $ROBOT $SCENES --frames 40
 v19-cad60-scenes   | 19 20 21                       | $CAD60 $SCENES --frames 8000 --seed 319
 v20-epfl-scenes    | 20 21                          | $EPFL $SCENES --frames 4000 --seed 320
 v20-robot-scenes   | 20 21                          | $ROBOT $SCENES --frames 4000 --seed 321
+v22-cad60-scenes-who   | 22                         | $CAD60 $SCENES $WHO --frames 6000 --seed 319
+v22-epfl-scenes-who    | 22                         | $EPFL $SCENES $WHO --frames 3000 --seed 320
+v22-robot-scenes-who   | 22                         | $ROBOT $SCENES $WHO --frames 3000 --seed 321
+v22-cad60-near-who     | 22                         | $CAD60 $NEAR $WHO --frames 3000 --seed 315
+v22-robot-near-who     | 22                         | $ROBOT $NEAR $WHO --frames 1500 --seed 316
+v22-cad60-approach-who | 22                         | $CAD60 --scenario approach $WHO --frames 1500 --seed 313
 "
 STAGES=$(echo "$TABLE" | cut -s -d'|' -f2 | tr ' ' '\n' | grep . | sort -nu | tr '\n' ' ')
 if [ "$WHICH" != all ] && ! [[ " $STAGES " == *" ${WHICH#stage} "* && $WHICH == stage* ]]; then

@@ -62,18 +62,20 @@
 # new EPFL-like and 4000 new robot-camera scenes, one per frame (v20-epfl-scenes, seed 320;
 # v20-robot-scenes, seed 321), stage 19's v19-cad60-scenes, the near-range and approach sets: 30 000
 # frames, 1 epoch; not shipped (sitting 20: pooled +0.21 points, +0.04 to +0.35).
-# Stage 21 (this script, defined in sitting 21 before it trained) is stage 20 at a quarter of the
-# peak learning rate (5e-5): from stage 18 on stage 20's sets, a refinement rather than a move (stage
-# 19 moved the weights 11 % of their norm). It keeps the fp32 weights of every validated step
-# (--keep-validated) so that the step is chosen on fresh scenes, not on the near-range split. Its
-# sets are the rows of scripts/render_training_data.sh that name stage 21.
-# At the end: bash scripts/check_stage.sh runs/v21-hdesnet stage21 last (release checks), then commit.
+# Stage 21 (defined in sitting 21 before it trained) was stage 20 at a quarter of the peak learning
+# rate (5e-5), keeping the fp32 weights of every validated step (--keep-validated); not shipped (a tie).
+# Stage 22 (this script, defined in sitting 22 before it trained) changes what the network sees: the
+# people of stage 20's scenes (their first parts: 18 000 frames, the same seeds) with WHO-calibrated
+# bodies (--body-heights who: adults 18-77 years, 1.74 / 1.63 m, instead of 1.79 +- 0.23 m), from
+# stage 18 at stage 8's peak lr 2e-4, 1 epoch. Its sets are the rows of
+# scripts/render_training_data.sh that name stage 22; its validation split is v22-cad60-near-who's.
+# At the end: bash scripts/check_stage.sh runs/v22-hdesnet stage22 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage21
-RUN=${RUN:-$RUNS/v21-hdesnet}
+STAGE=stage22
+RUN=${RUN:-$RUNS/v22-hdesnet}
 # where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
 INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
@@ -82,14 +84,14 @@ if [ ! -f "$INIT" ]; then
 fi
 
 HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh $STAGE   # deterministic from the seeds; only missing frames render
-VALIDATION=$RUNS/data/v15-cad60-near   # its test split is the validation split of every stage since 15
+VALIDATION=$RUNS/data/v22-cad60-near-who   # its test split validates (v15-cad60-near's did for stages 15-21)
 MIX=$(RUNS=$RUNS bash scripts/render_training_data.sh --list $STAGE | grep -vx "$VALIDATION")
 
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
   $HDES train --model hdesnet --model-option refine=true --data $VALIDATION --mix-data $MIX \
-    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-5e-5} \
+    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
     --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 \

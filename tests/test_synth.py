@@ -126,6 +126,38 @@ def test_person_distance_puts_people_near_the_camera(tmp_path, capsys):
     assert "0.35 <= MIN < MAX" in capsys.readouterr().err and not (tmp_path / "bad").exists()
 
 
+def test_who_bodies_change_the_people_only(tmp_path):
+    """--body-heights who draws the same random numbers: the same scenes, people of other sizes."""
+    uniform, who = tmp_path / "uniform", tmp_path / "who"
+    generate(SynthConfig(frames=2, seed=5, **SMALL), uniform, progress=False)
+    generate(SynthConfig(frames=2, seed=5, body_heights="who", **SMALL), who, progress=False)
+    generate(SynthConfig(frames=2, seed=5, body_heights="who", **SMALL), tmp_path / "again", workers=2, progress=False)
+    assert tree_bytes(who)["rgb/000001.png"] == tree_bytes(tmp_path / "again")["rgb/000001.png"]
+    for a, b in zip(read_index(uniform), read_index(who)):
+        assert a.extra["camera_height_m"] == b.extra["camera_height_m"] and len(a.people) == len(b.people)
+        assert [p.bbox for p in a.people] != [p.bbox for p in b.people]
+        background = (read_mask(frame_paths(uniform, a.frame)["mask"]) == 0) & (read_mask(frame_paths(who, b.frame)["mask"]) == 0)
+        same = read_depth_m(frame_paths(uniform, a.frame)["depth"]) == read_depth_m(frame_paths(who, b.frame)["depth"])
+        assert same[background].mean() > 0.9  # the room (the sensor's shadows and dropouts beside people differ)
+    with pytest.raises(ValueError, match="body-heights"):
+        SynthConfig(body_heights="tall")
+
+
+def test_who_calibration_keeps_the_quantile_and_makes_adults_adults():
+    from hdes.data.synth.bodies import ADULT_AGE_WHO, PersonLook, who_calibrated
+
+    draws = [np.random.default_rng(7) for _ in range(2)]
+    uniform, who = PersonLook.sample(draws[0]), PersonLook.sample(draws[1], "who")
+    assert draws[0].random() == draws[1].random()  # the same random numbers consumed
+    assert uniform.shirt == who.shirt and uniform.phenotype["gender"] == who.phenotype["gender"]
+    adult = {"gender": 0.2, "age": 0.45, "muscle": 0.5, "weight": 0.5, "height": 0.15, "proportions": 0.5}
+    dials = [who_calibrated({**adult, "height": h}, child=False)["height"] for h in (0.15, 0.5, 0.85)]
+    assert dials == sorted(dials) and 0.2 < dials[1] < 0.5  # the median man's dial, not uniform's 0.5
+    assert who_calibrated(adult, child=False)["age"] == ADULT_AGE_WHO[0]
+    assert who_calibrated({**adult, "age": 0.95}, child=False)["age"] == pytest.approx(ADULT_AGE_WHO[1])
+    assert who_calibrated({**adult, "age": 0.3}, child=True)["age"] == 0.3
+
+
 def test_folder_from_before_an_option_existed_is_accepted(tmp_path):
     import json
 

@@ -50,7 +50,7 @@ def _data_synth(args: argparse.Namespace) -> int:
                          width=args.width, height=args.height, min_people=args.min_people,
                          max_people=args.max_people, clean_depth=args.clean_depth,
                          sequence_length=args.sequence_length, scenario=args.scenario, randomize=args.randomize,
-                         person_distance_m=args.person_distance)
+                         person_distance_m=args.person_distance, body_heights=args.body_heights)
     rendered = generate(config, args.out, workers=args.workers, split_by=args.split_by)
     print(f"{args.out}: {rendered} frames rendered, {config.frames - rendered} already there")
     return 0
@@ -553,6 +553,10 @@ def _add_data_commands(commands) -> None:
     synth.add_argument("--person-distance", type=float, nargs=2, metavar=("MIN", "MAX"),
                        help="people's distance from the camera in metres, from 0.35 (default: the preset's; "
                             "cad60 1.0-4.5). Near ranges put people cut by the bottom edge in view")
+    synth.add_argument("--body-heights", default="uniform", choices=["uniform", "who"],
+                       help="who: adults aged 18-77 with heights by age and sex as anny's WHO-calibrated "
+                            "distribution has them (men 1.74 +- 0.08 m, women 1.63 +- 0.09 m); uniform (default, "
+                            "the sets rendered before sitting 22): anny's dials uniform, adults 1.79 +- 0.23 m")
     synth.add_argument("--split-by", default="sequence", choices=["sequence", "frame"],
                        help="9:1 train/test split unit (default: %(default)s, leak-free)")
     synth.set_defaults(handler=_data_synth)

@@ -7,16 +7,23 @@ vertices with the feet on z = 0 and per-vertex colours for skin, hair, eyes and 
 from __future__ import annotations
 
 import fcntl
+import functools
+import importlib.util
 import math
 import os
 import sys
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import beta as beta_distribution
 
 ACTIVITIES = ("stand", "walk", "sit", "bend", "arms_up", "wave", "crouch", "lie")
+#: how people's ages and heights are drawn: "uniform" (anny's dials uniform, the sets rendered before
+#: sitting 22) or "who" (`who_calibrated`)
+BODY_HEIGHTS = ("uniform", "who")
+ADULT_AGE_WHO = (0.77, 0.88)  # anny's ages of 18 and about 77 years (its morphological-age anchors)
 
 #: bone-name prefix -> body region (first match wins); everything else belongs to the head.
 _REGION_PREFIXES = (
@@ -60,22 +67,9 @@ class PersonLook:
     trouser_stripes: tuple[float, float, float] | None = None
 
     @staticmethod
-    def sample_varied(rng: np.random.Generator) -> PersonLook:
-        """A look from continuous colour ranges: any skin tone between the palette's ends, any
-        clothing hue, stripes, checks and two-tone trousers (domain randomisation)."""
-        look = PersonLook.sample(rng)
-        t = rng.random() * (len(SKIN_TONES) - 1)
-        k = min(int(t), len(SKIN_TONES) - 2)
-        skin = SKIN_TONES[k] * (1 - (t - k)) + SKIN_TONES[k + 1] * (t - k)
-        colour = lambda: tuple(float(c) for c in rng.uniform(0.03, 0.97) * (  # noqa: E731
-            1 - rng.uniform(0, 0.9) * rng.random(3)))
-        return replace(look, skin=tuple(float(c) for c in skin * rng.uniform(0.9, 1.1)), shirt=colour(),
-                       shirt_stripes=colour() if rng.random() < 0.5 else None, checks=bool(rng.random() < 0.4),
-                       trousers=colour(), trouser_stripes=colour() if rng.random() < 0.15 else None,
-                       hair=tuple(float(c) for c in np.clip(np.asarray(look.hair) * rng.uniform(0.6, 1.4), 0, 1)))
-
-    @staticmethod
-    def sample(rng: np.random.Generator) -> PersonLook:
+    def sample(rng: np.random.Generator, body_heights: str = "uniform") -> PersonLook:
+        """A random look; body_heights (BODY_HEIGHTS) says how age and height are drawn. Both ways
+        draw the same random numbers, so a scene differs between them in its people's bodies only."""
         child = rng.random() < 0.15
         phenotype = {
             "gender": float(rng.random()),
@@ -83,15 +77,49 @@ class PersonLook:
             "muscle": float(rng.uniform(0.2, 0.8)), "weight": float(rng.uniform(0.2, 0.85)),
             "height": float(rng.uniform(0.15, 0.85)), "proportions": float(rng.uniform(0.3, 0.7)),
         }
+        if body_heights == "who":
+            phenotype = who_calibrated(phenotype, child)
+        elif body_heights != "uniform":
+            raise ValueError(f"unknown body heights {body_heights!r}; choose one of: {', '.join(BODY_HEIGHTS)}")
         pick = lambda palette: tuple(float(c) for c in np.clip(  # noqa: E731
             palette[rng.integers(len(palette))] * rng.uniform(0.85, 1.15), 0, 1))
         return PersonLook(
             phenotype=phenotype, skin=pick(SKIN_TONES), hair=pick(HAIR_COLOURS),
-            long_hair=bool(rng.random() < (0.6 if phenotype["gender"] < 0.5 else 0.1)),  # anny: gender 0 = female
+            # anny's gender 0 is male (its shape calibration: gender <= 0.5 draws boys' heights), so long
+            # hair goes mostly to male bodies here: a slip kept, since every rendered set depends on it
+            long_hair=bool(rng.random() < (0.6 if phenotype["gender"] < 0.5 else 0.1)),
             shirt=pick(CLOTH_COLOURS), shirt_stripes=pick(CLOTH_COLOURS) if rng.random() < 0.3 else None,
             long_sleeves=bool(rng.random() < 0.6), trousers=pick(CLOTH_COLOURS), shorts=bool(rng.random() < 0.15),
             shoes=pick(CLOTH_COLOURS[[0, 2, 9, 12, 13]]),
         )
+
+
+def who_calibrated(phenotype: dict[str, float], child: bool) -> dict[str, float]:
+    """A "uniform" phenotype redrawn as anny's shape calibration says people are: adults aged 18-77
+    (anny age ADULT_AGE_WHO; "uniform" adults span 0.45-0.95, from 12-year-olds on) and the height
+    dial at the same quantile of anny's height distribution for that age and sex (Beta distributions
+    fitted to WHO growth data, shipped in anny's wheel). Adults then stand 1.74 +- 0.08 m (men) and
+    1.63 +- 0.09 m (women), against 1.79 +- 0.23 m for "uniform" (docs/DATASETS.md)."""
+    age = phenotype["age"]
+    if not child:
+        low, high = ADULT_AGE_WHO
+        age = low + (age - 0.45) / 0.5 * (high - low)
+    quantile = float(np.clip((phenotype["height"] - 0.15) / 0.7, 0.005, 0.995))
+    alpha, beta = (float(np.interp(age, anchors, values)) for anchors, values in
+                   _who_height_anchors("boys" if phenotype["gender"] <= 0.5 else "girls"))
+    return {**phenotype, "age": age, "height": float(beta_distribution.ppf(quantile, alpha, beta))}
+
+
+@functools.lru_cache(maxsize=2)
+def _who_height_anchors(group: str) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """((ages, alphas), (ages, betas)) of anny's height distribution for "boys" or "girls"."""
+    import torch
+
+    # found without importing anny, which reads ANNY_CACHE_DIR once, at import (BodyModel sets it)
+    path = Path(importlib.util.find_spec("anny").origin).parent / "data" / "shape_calibration" / f"{group}.pth"
+    table = torch.load(path, weights_only=True, map_location="cpu")["conditional_height_distribution"]
+    ages = table["age_anchors"].numpy()
+    return (ages, table["alpha_anchors"].numpy()), (ages, table["beta_anchors"].numpy())
 
 
 def pose_rotations(activity: str, phase: float) -> dict[str, tuple[float, float, float]]:

@@ -24,7 +24,7 @@ from tqdm import tqdm
 from ..format import FORMAT, FrameRecord, depth_to_png, frame_paths, write_png, write_text
 from ..people import measure_people
 from ..splits import finalize
-from .bodies import BodyModel, PersonLook
+from .bodies import BODY_HEIGHTS, BodyModel, PersonLook
 from .presets import SCENARIOS, SynthPreset, get_preset
 from .render import Camera, PersonMesh, render
 from .scene import FABRIC_COLOURS, Material, add_chair, add_clutter, sample_room
@@ -60,10 +60,15 @@ class SynthConfig:
     #: 0.3-2.5 m high, pitch -15..30 deg down, roll +-5 deg, hfov 45-100 deg; 1-4 people from 0.4 m,
     #: cut by the border, crouching and lying, hard negatives beside them; camera effects
     randomize: bool = False
+    #: how people's ages and heights are drawn (bodies.BODY_HEIGHTS): "who" as anny's WHO-calibrated
+    #: distribution has them (adults 1.74 / 1.63 m, 18-77 years); "uniform", the sets before sitting 22
+    body_heights: str = "uniform"
 
     def __post_init__(self) -> None:
         if self.scenario not in SCENARIOS:
             raise ValueError(f"unknown scenario {self.scenario!r}; choose one of: {', '.join(SCENARIOS)}")
+        if self.body_heights not in BODY_HEIGHTS:
+            raise ValueError(f"--body-heights {self.body_heights}: choose one of: {', '.join(BODY_HEIGHTS)}")
         if self.person_distance_m is not None:
             near, far = self.person_distance_m
             if not NEAREST_PERSON_M <= near < far:
@@ -152,9 +157,9 @@ def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, seq
     duration = preset.sequence_length * preset.frame_dt_s
     people: list[PersonPlan] = []
     if config.scenario == "approach":
-        return _approach_plan(body, rng, room, camera, duration)
+        return _approach_plan(body, rng, room, camera, duration, config.body_heights)
     for _ in range(count):
-        look = PersonLook.sample(rng)
+        look = PersonLook.sample(rng, config.body_heights)
         stationary = VARIED_STATIONARY if config.randomize else STATIONARY
         spread = 1.1 if config.randomize else 0.75  # > 1: some people are cut by the image border
         for _attempt in range(30):
@@ -201,11 +206,11 @@ def plan_sequence(body: BodyModel, preset: SynthPreset, config: SynthConfig, seq
     return SequencePlan(room, camera, people, float(rng.uniform(0.5, 1.8)), rng.uniform(0, 2 * math.pi, 6))
 
 
-def _approach_plan(body: BodyModel, rng: np.random.Generator, room, camera: Camera, duration: float
-                   ) -> SequencePlan:
+def _approach_plan(body: BodyModel, rng: np.random.Generator, room, camera: Camera, duration: float,
+                   body_heights: str) -> SequencePlan:
     """One person walks from ~6 m up to ~1.5 m in front of the camera; another crosses at ~3 m."""
     cam_x, cam_y, _ = camera.position
-    walker, crosser = PersonLook.sample(rng), PersonLook.sample(rng)
+    walker, crosser = PersonLook.sample(rng, body_heights), PersonLook.sample(rng, body_heights)
     start_y, end_y = cam_y + 6.0, cam_y + 1.5
     x0, x1 = room.floor_x
     people = [
