@@ -2,13 +2,14 @@
 the cross-camera test (a 90 deg, 640x480 camera with and without its intrinsics).
 
     python benchmarks/evaluate_shipped.py [--frames 200] [--weights PATH] [--out docs/model_card_eval.json]
-                                          [--figures docs/fresh_scenes.jpg]
+                                          [--figures docs/fresh_scenes.jpg] [--body-heights who]
 
 The test sets use seeds 9000 + k, which no training run uses, at each preset's native
 resolution; the Predictor's resizing is reproduced by `hdes eval` (frames resized to the
 model's input size). Every frame is its own scene (room, camera, people: sequence length 1), so
 200 frames are 200 independent samples, not 10 clips of 20 near-duplicates. Every frame of a
-fresh set is unseen, so all of them are evaluated.
+fresh set is unseen, so all of them are evaluated. `--body-heights who` renders the sets' twins
+with WHO-calibrated people (the same scenes; `hdes data synth --body-heights`) into NAME-who folders.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import cv2
 import numpy as np
 
 from hdes.data.format import read_rgb, write_image, write_text
+from hdes.data.synth.bodies import BODY_HEIGHTS
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.predictor import default_model_path
 from hdes.engine.evaluate import format_table, run_evaluation
@@ -51,14 +53,18 @@ def main() -> None:
     parser.add_argument("--sets", default=",".join(TEST_SETS),
                         help="comma-separated subset of: " + ", ".join(TEST_SETS))
     parser.add_argument("--figures", type=Path, help="a picture of 2 frames per set: prediction beside ground truth")
+    parser.add_argument("--body-heights", default="uniform", choices=BODY_HEIGHTS,
+                        help="how the people's ages and heights are drawn (hdes data synth --body-heights; "
+                             "default: %(default)s)")
     args = parser.parse_args()
     results, panels = {}, []
-    for name in args.sets.split(","):
-        preset, seed = TEST_SETS[name]
+    for set_name in args.sets.split(","):
+        preset, seed = TEST_SETS[set_name]
+        name = set_name if args.body_heights == "uniform" else f"{set_name}-{args.body_heights}"
         data = args.work / name
-        generate(SynthConfig(preset=preset, frames=args.frames, seed=seed, sequence_length=1), data,
-                 workers=args.workers)
-        runs = {name: True, f"{name}, intrinsics not given": False} if name == "robot" else {name: True}
+        generate(SynthConfig(preset=preset, frames=args.frames, seed=seed, sequence_length=1,
+                             body_heights=args.body_heights), data, workers=args.workers)
+        runs = {name: True, f"{name}, intrinsics not given": False} if set_name == "robot" else {name: True}
         for label, use_intrinsics in runs.items():
             out = args.work / f"{label.replace(', ', '-').replace(' ', '_')}.json"
             figures = args.work / "figures" / out.stem if args.figures and use_intrinsics else None

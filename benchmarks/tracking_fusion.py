@@ -14,7 +14,8 @@ and its bias over the person-frames cut by the bottom edge where it has at least
 (`hdes.perception.geometry.FusionCalibration`); the reported clips start at 9100. The development
 clips, for choosing settings: `--clips 6 --frames 60 --scenario approach --first-seed 9300 --no-demo`.
 `--clips-dir runs/tracking_clips` keeps the rendered clips, so that a rerun with other weights or
-settings only runs the pipeline.
+settings only runs the pipeline. `--body-heights who` runs the clips' twins with WHO-calibrated
+people (the same scenes and paths; `hdes data synth --body-heights`), kept in folders named ...-who.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import tempfile
 from pathlib import Path
 
 from hdes.data.format import read_index, write_text
+from hdes.data.synth.bodies import BODY_HEIGHTS
 from hdes.data.synth.generator import SCENARIOS, SynthConfig, generate
 from hdes.data.synth.presets import get_preset
 from hdes.deploy.benchmark import cpu_name
@@ -42,15 +44,16 @@ CUT_BIAS_MIN_FRAMES = 30  # person-frames cut by the bottom edge a source needs 
 
 
 def score_clip(config: SynthConfig, predictor: Predictor, clip: Path, out: Path, workers: int,
-               tracker: TrackerConfig = TrackerConfig(), pitch_known: bool = True) -> PeopleScore:
+               tracker: TrackerConfig = TrackerConfig(), pitch_known: bool = True,
+               fuse_sources: tuple[str, ...] = PerceptionConfig.fuse_sources) -> PeopleScore:
     """Renders `config` into `clip` (only the frames missing there) and runs it into `out`; the camera's
-    pitch is given, or fitted from the predicted depth (pitch_known False)."""
+    pitch is given, or fitted from the predicted depth (pitch_known False); fuse_sources as `hdes run --fuse`."""
     generate(config, clip, workers=workers, progress=False)
     truth = read_index(clip)
     perception = PerceptionConfig(intrinsics=truth[0].intrinsics.as_tuple(),
                                   camera_height_m=truth[0].extra["camera_height_m"],
                                   camera_pitch_deg=truth[0].extra["camera_pitch_deg"] if pitch_known else None,
-                                  tracker=tracker)
+                                  tracker=tracker, fuse_sources=fuse_sources)
     out.mkdir(parents=True, exist_ok=True)
     run(str(write_clip_video(clip, out / "clip.mp4")), predictor,
         RunConfig(out=out / "run", perception=perception, draw=False))
@@ -70,12 +73,17 @@ def main() -> None:
     parser.add_argument("--scenario", default="random", choices=SCENARIOS, help="of the fresh clips (default: %(default)s; the "
                                                               "development clips: approach, seeds 9300+)")
     parser.add_argument("--no-demo", action="store_true", help="fresh clips only")
+    parser.add_argument("--body-heights", default="uniform", choices=BODY_HEIGHTS,
+                        help="how the people's ages and heights are drawn (hdes data synth --body-heights; "
+                             "default: %(default)s)")
     parser.add_argument("--calibrate", action="store_true",
                         help=f"store each source's measured spread and bias in the weights (--model: a .safetensors "
                              f"file, default the shipped weights) as their fusion calibration; measured on the "
                              f"calibration clips (seeds {CALIBRATION_SEED}+, no demo clip)")
     parser.add_argument("--accel", type=float, default=TrackerConfig.accel_mps2,
                         help="the tracker's process noise, m/s^2 (default: TrackerConfig's, %(default)s)")
+    parser.add_argument("--fuse", default=",".join(PerceptionConfig.fuse_sources), metavar="SOURCES",
+                        help="the distance sources fused, as `hdes run --fuse` (default: %(default)s)")
     parser.add_argument("--pitch-unknown", action="store_true",
                         help="give the camera's height only: its pitch is fitted from the predicted depth")
     parser.add_argument("--input-size", metavar="HxW", help="the network's input, as `hdes run --input-size` "
@@ -98,12 +106,14 @@ def main() -> None:
         parser.error(f"--calibrate writes into .safetensors weights, not {weights}")
     predictor = Predictor(weights, threads=args.threads, input_hw=input_hw)
     sets = {} if args.no_demo else {"demo clip (approach, 60 frames)": [
-        SynthConfig(preset="cad60", frames=60, seed=3, sequence_length=60, scenario="approach")]}
+        SynthConfig(preset="cad60", frames=60, seed=3, sequence_length=60, scenario="approach",
+                    body_heights=args.body_heights)]}
     sets[f"{args.clips} fresh CAD-60-like clips ({args.scenario}, {args.frames} frames each, seeds {args.first_seed}+)"] = [
         SynthConfig(preset="cad60", frames=args.frames, seed=args.first_seed + i, sequence_length=args.frames,
-                    scenario=args.scenario) for i in range(args.clips)]
+                    scenario=args.scenario, body_heights=args.body_heights) for i in range(args.clips)]
     results = {"cpu": cpu_name(), "model": args.model or "shipped", "accel_mps2": args.accel,
-               "pitch": "fitted" if args.pitch_unknown else "given", "input_hw": input_hw or "the model's",
+               "body_heights": args.body_heights,
+               "fuse": args.fuse, "pitch": "fitted" if args.pitch_unknown else "given", "input_hw": input_hw or "the model's",
                "note": args.note, "sets": {}}
     tracker = TrackerConfig(accel_mps2=args.accel)
     everything = PeopleScore()
@@ -111,9 +121,11 @@ def main() -> None:
         for name, configs in sets.items():
             score = PeopleScore()
             for done, config in enumerate(configs, start=1):
-                clip = f"{config.scenario}-{config.seed}-{config.frames}"
+                clip = f"{config.scenario}-{config.seed}-{config.frames}" + (
+                    "" if config.body_heights == "uniform" else f"-{config.body_heights}")
                 score.add(score_clip(config, predictor, (args.clips_dir or Path(tmp)) / clip, Path(tmp) / clip,
-                                     args.workers, tracker, pitch_known=not args.pitch_unknown))
+                                     args.workers, tracker, pitch_known=not args.pitch_unknown,
+                                     fuse_sources=tuple(args.fuse.split(","))))
                 # after every clip: a run stopped early keeps the clips scored so far
                 results["sets"][name] = {"clips_scored": f"{done} of {len(configs)}", **score.summary()}
                 print(json.dumps({name: results["sets"][name]}), flush=True)

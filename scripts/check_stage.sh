@@ -12,7 +12,7 @@
 #    prediction upsampled to the frame, on the 360 development frames); both since sitting 18. Else
 #    the shipped weights are restored ("held back"). The calibration comes first: the fused distances
 #    the tests check depend on it.
-# 3. Fresh-scene test sets (seeds 9000+) and the real-footage check at the network's input and at
+# 3. Fresh-scene test sets (seeds 9000+; and their twins with WHO-calibrated people, since sitting 22) and the real-footage check at the network's input and at
 #    480x640, written to docs/*_STAGE.json and pictures. Real footage is measured, never used to choose.
 # 4. The learning curve (docs/learning_curve_STAGE.png) and the run's log (docs/training_log_STAGE.csv):
 #    committed with the rest, they outlive the run folder (sitting 8 got a fresh machine without stage 8's).
@@ -44,6 +44,7 @@ if ! git diff --quiet -- $SHIPPED; then
 fi
 $PYTHON benchmarks/evaluate_shipped.py --weights "$WEIGHTS" --out docs/model_card_eval_$STAGE.json \
   --figures docs/fresh_scenes_$STAGE.jpg
+$PYTHON benchmarks/evaluate_shipped.py --weights "$WEIGHTS" --body-heights who --out docs/model_card_eval_${STAGE}_who.json
 $PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --out docs/real_footage_$STAGE.json \
   --sheet docs/real_footage_$STAGE.png
 $PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --input-hw 480x640 --out docs/real_footage_${STAGE}_480x640.json \
