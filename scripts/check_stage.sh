@@ -5,7 +5,8 @@
 # 1. publish_weights.py: the latest fp32 weights always; the shipped fp16 weights only if the
 #    candidate passes the selection rule on the three 1600-scene selection sets (see its docstring).
 # 2. If it was published: its fusion calibration is measured and stored in it (the calibration
-#    clips, benchmarks/tracking_fusion.py --calibrate), then tests/test_run.py (a single-frame person,
+#    clips, benchmarks/tracking_fusion.py --calibrate; since sitting 22 all clips here are the twins
+#    with WHO-calibrated people, --body-heights who), then tests/test_run.py (a single-frame person,
 #    the demo clip) must pass with it, and so must the tracking check (scripts/tracking_check.py: the
 #    development clips, the candidate against the committed weights) and the speed-path check
 #    (scripts/speed_path_check.py: the people measured at the network's output size against the
@@ -27,13 +28,14 @@ case $CANDIDATE in best|last) WEIGHTS=$RUN/$CANDIDATE.pt ;; *) WEIGHTS=$CANDIDAT
 
 $PYTHON scripts/publish_weights.py "$RUN" --candidate "$CANDIDATE"
 if ! git diff --quiet -- $SHIPPED; then
-  $PYTHON benchmarks/tracking_fusion.py --calibrate --clips 60 --clips-dir runs/tracking_clips \
+  # the clips' twins with WHO-calibrated people, as the selection sets (since sitting 22)
+  $PYTHON benchmarks/tracking_fusion.py --calibrate --clips 60 --clips-dir runs/tracking_clips --body-heights who \
     --json docs/tracking_calibration_$STAGE.json
-  DEV="--clips 6 --frames 60 --scenario approach --first-seed 9300 --no-demo --clips-dir runs/dev_clips"
+  DEV="--clips 6 --frames 60 --scenario approach --first-seed 9300 --no-demo --clips-dir runs/dev_clips --body-heights who"
   git show HEAD:$SHIPPED > runs/committed_weights.safetensors
   $PYTHON benchmarks/tracking_fusion.py $DEV --model runs/committed_weights.safetensors --json runs/tracking_dev_committed.json
   $PYTHON benchmarks/tracking_fusion.py $DEV --json docs/tracking_dev_$STAGE.json
-  $PYTHON benchmarks/person_statistic.py --clips-dir runs/dev_clips --json docs/person_statistic_$STAGE.json
+  $PYTHON benchmarks/person_statistic.py --data runs/dev_clips/approach-930[0-5]-60-who --json docs/person_statistic_$STAGE.json
   if $PYTHON -m pytest -q tests/test_run.py && $PYTHON scripts/tracking_check.py docs/tracking_dev_$STAGE.json runs/tracking_dev_committed.json \
       && $PYTHON scripts/speed_path_check.py docs/person_statistic_$STAGE.json; then
     echo "check_stage: $WEIGHTS is the new shipped model"
