@@ -18,8 +18,10 @@
   resolution, one scene per frame. Since sitting 21 they are seeds 8103, 8104 and 8105, rendered new
   before any weights were scored on them: the shipped stage 18 had been chosen on the sets of seeds
   8100-8102 (sittings 13-20; the robot set since sitting 16), so its score there was optimistic
-  against every later candidate. Those worn sets are still scored and printed where they are on
-  this machine, but no longer decide. The model card's test sets use seeds 9000+, so they never
+  against every later candidate. Since sitting 22 their people have WHO-calibrated bodies
+  (`hdes data synth --body-heights who`: real adults' heights; the same scenes otherwise). The
+  uniform-bodied twins and the worn sets are still scored and printed where they are on this
+  machine, but no longer decide. The model card's test sets use seeds 9000+, so they never
   choose the weights.
   RUN's own validation split is scored and printed too, but does not decide.
 """
