@@ -22,8 +22,8 @@ import cv2
 import numpy as np
 
 from hdes.data.format import read_rgb, write_image, write_text
-from hdes.data.synth.bodies import BODY_HEIGHTS
 from hdes.data.synth.generator import SynthConfig, generate
+from hdes.data.synth.presets import BODY_HEIGHTS
 from hdes.deploy.predictor import default_model_path
 from hdes.engine.evaluate import format_table, run_evaluation
 
@@ -60,10 +60,11 @@ def main() -> None:
     results, panels = {}, []
     for set_name in args.sets.split(","):
         preset, seed = TEST_SETS[set_name]
-        name = set_name if args.body_heights == "uniform" else f"{set_name}-{args.body_heights}"
+        synth = SynthConfig(preset=preset, frames=args.frames, seed=seed, sequence_length=1,
+                            body_heights=args.body_heights)
+        name = set_name + synth.folder_suffix
         data = args.work / name
-        generate(SynthConfig(preset=preset, frames=args.frames, seed=seed, sequence_length=1,
-                             body_heights=args.body_heights), data, workers=args.workers)
+        generate(synth, data, workers=args.workers)
         runs = {name: True, f"{name}, intrinsics not given": False} if set_name == "robot" else {name: True}
         for label, use_intrinsics in runs.items():
             out = args.work / f"{label.replace(', ', '-').replace(' ', '_')}.json"

@@ -26,9 +26,8 @@ import tempfile
 from pathlib import Path
 
 from hdes.data.format import read_index, write_text
-from hdes.data.synth.bodies import BODY_HEIGHTS
 from hdes.data.synth.generator import SCENARIOS, SynthConfig, generate
-from hdes.data.synth.presets import get_preset
+from hdes.data.synth.presets import BODY_HEIGHTS, get_preset
 from hdes.deploy.benchmark import cpu_name
 from hdes.deploy.predictor import Predictor, default_model_path
 from hdes.engine.checkpoint import write_fusion_calibration
@@ -121,8 +120,7 @@ def main() -> None:
         for name, configs in sets.items():
             score = PeopleScore()
             for done, config in enumerate(configs, start=1):
-                clip = f"{config.scenario}-{config.seed}-{config.frames}" + (
-                    "" if config.body_heights == "uniform" else f"-{config.body_heights}")
+                clip = f"{config.scenario}-{config.seed}-{config.frames}{config.folder_suffix}"
                 score.add(score_clip(config, predictor, (args.clips_dir or Path(tmp)) / clip, Path(tmp) / clip,
                                      args.workers, tracker, pitch_known=not args.pitch_unknown,
                                      fuse_sources=tuple(args.fuse.split(","))))

@@ -88,8 +88,7 @@ def person_scenes(data: Path, results: dict) -> list[str]:
 def scene_set_folder(kind: str, name: str, synth: SynthConfig) -> Path:
     """Where a set of fresh scenes used for choosing is rendered, e.g. runs/selection1600-cad60-8103-who
     (without -who for the bodies drawn uniformly)."""
-    bodies = "" if synth.body_heights == "uniform" else f"-{synth.body_heights}"
-    return Path(f"runs/{kind}{synth.frames}-{name}-{synth.seed}{bodies}")
+    return Path(f"runs/{kind}{synth.frames}-{name}-{synth.seed}{synth.folder_suffix}")
 
 
 def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[str]:

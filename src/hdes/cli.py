@@ -520,7 +520,7 @@ def _add_train_commands(commands) -> None:
 
 
 def _add_data_commands(commands) -> None:
-    from .data.synth.presets import PRESETS, SCENARIOS
+    from .data.synth.presets import BODY_HEIGHTS, PRESETS, SCENARIOS
 
     data = commands.add_parser("data", help="make, import, check and look at datasets",
                                description="Datasets in the hdes format (docs/DATASETS.md).")
@@ -553,7 +553,7 @@ def _add_data_commands(commands) -> None:
     synth.add_argument("--person-distance", type=float, nargs=2, metavar=("MIN", "MAX"),
                        help="people's distance from the camera in metres, from 0.35 (default: the preset's; "
                             "cad60 1.0-4.5). Near ranges put people cut by the bottom edge in view")
-    synth.add_argument("--body-heights", default="uniform", choices=["uniform", "who"],
+    synth.add_argument("--body-heights", default="uniform", choices=BODY_HEIGHTS,
                        help="who: adults aged 18-77 with heights by age and sex as anny's WHO-calibrated "
                             "distribution has them (men 1.74 +- 0.08 m, women 1.63 +- 0.09 m); uniform (default, "
                             "the sets rendered before sitting 22): anny's dials uniform, adults 1.79 +- 0.23 m")

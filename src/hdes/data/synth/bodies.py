@@ -19,10 +19,9 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import beta as beta_distribution
 
+from .presets import BODY_HEIGHTS
+
 ACTIVITIES = ("stand", "walk", "sit", "bend", "arms_up", "wave", "crouch", "lie")
-#: how people's ages and heights are drawn: "uniform" (anny's dials uniform, the sets rendered before
-#: sitting 22) or "who" (`who_calibrated`)
-BODY_HEIGHTS = ("uniform", "who")
 ADULT_AGE_WHO = (0.77, 0.88)  # anny's ages of 18 and about 77 years (its morphological-age anchors)
 
 #: bone-name prefix -> body region (first match wins); everything else belongs to the head.

@@ -24,8 +24,8 @@ from tqdm import tqdm
 from ..format import FORMAT, FrameRecord, depth_to_png, frame_paths, write_png, write_text
 from ..people import measure_people
 from ..splits import finalize
-from .bodies import BODY_HEIGHTS, BodyModel, PersonLook
-from .presets import SCENARIOS, SynthPreset, get_preset
+from .bodies import BodyModel, PersonLook
+from .presets import BODY_HEIGHTS, SCENARIOS, SynthPreset, get_preset
 from .render import Camera, PersonMesh, render
 from .scene import FABRIC_COLOURS, Material, add_chair, add_clutter, sample_room
 from .sensor import camera_effects, camera_response
@@ -60,7 +60,7 @@ class SynthConfig:
     #: 0.3-2.5 m high, pitch -15..30 deg down, roll +-5 deg, hfov 45-100 deg; 1-4 people from 0.4 m,
     #: cut by the border, crouching and lying, hard negatives beside them; camera effects
     randomize: bool = False
-    #: how people's ages and heights are drawn (bodies.BODY_HEIGHTS): "who" as anny's WHO-calibrated
+    #: how people's ages and heights are drawn (presets.BODY_HEIGHTS): "who" as anny's WHO-calibrated
     #: distribution has them (adults 1.74 / 1.63 m, 18-77 years); "uniform", the sets before sitting 22
     body_heights: str = "uniform"
 
@@ -87,6 +87,12 @@ class SynthConfig:
                              camera_height_m=(0.3, 2.5),
                              sensor=replace(preset.sensor, min_range_m=NEAR_SENSOR_MIN_M))
         return preset
+
+    @property
+    def folder_suffix(self) -> str:
+        """What a set's folder name ends with, so that a set and its twin with other bodies sit side
+        by side: "" for the uniform bodies, "-who" for WHO-calibrated ones."""
+        return "" if self.body_heights == "uniform" else f"-{self.body_heights}"
 
     def identity(self) -> dict:
         """The options that decide frame content (frames, start and workers do not)."""

@@ -11,6 +11,9 @@ from .sensor import DepthSensor
 #: what the people do: "random" placement and activities, or "approach" (one walks up to the camera,
 #: another crosses the room)
 SCENARIOS = ("random", "approach")
+#: how people's ages and heights are drawn: "uniform" (anny's dials uniform, the sets rendered before
+#: sitting 22) or "who" (`bodies.who_calibrated`)
+BODY_HEIGHTS = ("uniform", "who")
 
 
 @dataclass(frozen=True)
