@@ -64,18 +64,24 @@
 # frames, 1 epoch; not shipped (sitting 20: pooled +0.21 points, +0.04 to +0.35).
 # Stage 21 (defined in sitting 21 before it trained) was stage 20 at a quarter of the peak learning
 # rate (5e-5), keeping the fp32 weights of every validated step (--keep-validated); not shipped (a tie).
-# Stage 22 (this script, defined in sitting 22 before it trained) changes what the network sees: the
+# Stage 22 (defined in sitting 22 before it trained) changes what the network sees: the
 # people of stage 20's scenes (their first parts: 18 000 frames, the same seeds) with WHO-calibrated
 # bodies (--body-heights who: adults 18-77 years, 1.74 / 1.63 m, instead of 1.79 +- 0.23 m), from
 # stage 18 at stage 8's peak lr 2e-4, 1 epoch. Its sets are the rows of
 # scripts/render_training_data.sh that name stage 22; its validation split is v22-cad60-near-who's.
-# At the end: bash scripts/check_stage.sh runs/v22-hdesnet stage22 last (release checks), then commit.
+# Stage 22 passed the selection rule and failed the tracking check (ID switches on the development
+# clips' crossings; not shipped).
+# Stage 23 (this script, defined in sitting 23 before it trained): stage 22's recipe and start
+# (stage 18) on stage 22's sets with more crossings: the WHO-calibrated twins of v13-cad60-approach
+# whole (4000 frames, seed 313; stage 22 had its first 1500) and of v14-cad60-approach's first half
+# (4000 frames, seed 314): 24 500 frames, a third of them approach scenes, as stage 14 had a quarter.
+# At the end: bash scripts/check_stage.sh runs/v23-hdesnet stage23 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage22
-RUN=${RUN:-$RUNS/v22-hdesnet}
+STAGE=stage23
+RUN=${RUN:-$RUNS/v23-hdesnet}
 # where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
 INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
@@ -84,7 +90,7 @@ if [ ! -f "$INIT" ]; then
 fi
 
 HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh $STAGE   # deterministic from the seeds; only missing frames render
-VALIDATION=$RUNS/data/v22-cad60-near-who   # its test split validates (v15-cad60-near's did for stages 15-21)
+VALIDATION=$RUNS/data/v22-cad60-near-who   # its test split validates since stage 22 (v15-cad60-near's did for stages 15-21)
 MIX=$(RUNS=$RUNS bash scripts/render_training_data.sh --list $STAGE | grep -vx "$VALIDATION")
 
 if [ -f $RUN/last.pt ]; then
