@@ -71,22 +71,27 @@
 # scripts/render_training_data.sh that name stage 22; its validation split is v22-cad60-near-who's.
 # Stage 22 passed the selection rule and failed the tracking check (ID switches on the development
 # clips' crossings; not shipped).
-# Stage 23 (this script, defined in sitting 23 before it trained): stage 22's recipe and start
+# Stage 23 (defined in sitting 23 before it trained): stage 22's recipe and start
 # (stage 18) on stage 22's sets with more crossings: the WHO-calibrated twins of v13-cad60-approach
 # whole (4000 frames, seed 313; stage 22 had its first 1500) and of v14-cad60-approach's first half
-# (4000 frames, seed 314): 24 500 frames, a third of them approach scenes, as stage 14 had a quarter.
-# At the end: bash scripts/check_stage.sh runs/v23-hdesnet stage23 last (release checks), then commit.
+# (4000 frames, seed 314): 24 500 frames, a third of them approach scenes, as stage 14 had a quarter;
+# shipped in sitting 23.
+# Stage 24 (this script, defined in sitting 23 before it trained) continues stage 23 (its fp32,
+# committed in 75a8721) with the same recipe on stage 23's sets plus 8000 new scenes, one per frame,
+# with WHO-calibrated people: 4000 CAD-60-like (v24-cad60-scenes-who, seed 322), 2000 EPFL-like
+# (seed 323) and 2000 robot-camera (seed 324): 32 500 frames, 1 epoch.
+# At the end: bash scripts/check_stage.sh runs/v24-hdesnet stage24 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage23
-RUN=${RUN:-$RUNS/v23-hdesnet}
-# where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
+STAGE=stage24
+RUN=${RUN:-$RUNS/v24-hdesnet}
+# where the stage starts: stage 23's fp32 weights, committed in 75a8721 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage23_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 25cf245:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show 75a8721:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
 HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh $STAGE   # deterministic from the seeds; only missing frames render
