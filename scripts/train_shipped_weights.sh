@@ -76,22 +76,25 @@
 # whole (4000 frames, seed 313; stage 22 had its first 1500) and of v14-cad60-approach's first half
 # (4000 frames, seed 314): 24 500 frames, a third of them approach scenes, as stage 14 had a quarter;
 # shipped in sitting 23.
-# Stage 24 (this script, defined in sitting 23 before it trained) continues stage 23 (its fp32,
+# Stage 24 (defined in sitting 23 before it trained) continued stage 23 (its fp32,
 # committed in 75a8721) with the same recipe on stage 23's sets plus 8000 new scenes, one per frame,
 # with WHO-calibrated people: 4000 CAD-60-like (v24-cad60-scenes-who, seed 322), 2000 EPFL-like
-# (seed 323) and 2000 robot-camera (seed 324): 32 500 frames, 1 epoch.
-# At the end: bash scripts/check_stage.sh runs/v24-hdesnet stage24 last (release checks), then commit.
+# (seed 323) and 2000 robot-camera (seed 324): 32 500 frames, 1 epoch; a tie, not shipped.
+# Stage 25 (this script, defined at the end of sitting 23 before it trained) starts again from stage 18
+# (25cf245), as stage 23 did, with the same recipe on stage 24's sets: every set with WHO-calibrated
+# people, 32 500 frames, seen in one pass.
+# At the end: bash scripts/check_stage.sh runs/v25-hdesnet stage25 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage24
-RUN=${RUN:-$RUNS/v24-hdesnet}
-# where the stage starts: stage 23's fp32 weights, committed in 75a8721 (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage23_fp32.safetensors}
+STAGE=stage25
+RUN=${RUN:-$RUNS/v25-hdesnet}
+# where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 75a8721:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show 25cf245:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
 HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh $STAGE   # deterministic from the seeds; only missing frames render
