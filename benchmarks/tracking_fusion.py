@@ -99,6 +99,7 @@ def main() -> None:
     if args.calibrate:
         args.first_seed, args.no_demo = CALIBRATION_SEED, True
     input_hw = tuple(int(v) for v in args.input_size.split("x")) if args.input_size else None
+    fuse_sources = tuple(args.fuse.split(","))
     args.first_seed = REPORT_SEED if args.first_seed is None else args.first_seed
     weights = Path(args.model) if args.model else default_model_path()
     if args.calibrate and weights.suffix != ".safetensors":
@@ -123,7 +124,7 @@ def main() -> None:
                 clip = f"{config.scenario}-{config.seed}-{config.frames}{config.folder_suffix}"
                 score.add(score_clip(config, predictor, (args.clips_dir or Path(tmp)) / clip, Path(tmp) / clip,
                                      args.workers, tracker, pitch_known=not args.pitch_unknown,
-                                     fuse_sources=tuple(args.fuse.split(","))))
+                                     fuse_sources=fuse_sources))
                 # after every clip: a run stopped early keeps the clips scored so far
                 results["sets"][name] = {"clips_scored": f"{done} of {len(configs)}", **score.summary()}
                 print(json.dumps({name: results["sets"][name]}), flush=True)
