@@ -294,14 +294,12 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
         cut = box[0].start == 0 or box[1].start == 0 or box[0].stop == h or box[1].stop == w
         if extent_m < config.min_extent_m and not cut:
             continue
-        bottom = instances[box[0].stop - 1, box[1]] == i
-        foot_col = box[1].start + float(np.flatnonzero(bottom).mean())
         measured.append((i, dict(
             distance_m=distance, distance_raw_m=distance, distance_sources_m={"network": distance},
             nearest_m=nearest, centroid_m=centroid, bearing_deg=math.degrees(math.atan2(centroid[0], centroid[2])),
             bbox=(int(round(box[1].start * sx)), int(round(box[0].start * sy)), int(round(box[1].stop * sx)),
                   int(round(box[0].stop * sy))),
-            pixels=int(round(area[i] * sx * sy)), foot_px=((foot_col + 0.5) * sx - 0.5, box[0].stop * sy - 0.5),
+            pixels=int(round(area[i] * sx * sy)), foot_px=foot_point(instances, i, box, sx, sy),
             score=float(score[i]), too_close=warn_distance_m is not None and nearest < warn_distance_m)))
     if measured:
         pieces = inside_larger(np.array([fields["bbox"] for _, fields in measured], np.float64), config.piece_min_inside)
@@ -313,6 +311,16 @@ def find_people(depth_m: np.ndarray, person_mask: np.ndarray, intrinsics: Intrin
         remap[original] = new_id
         people.append(Person(id=new_id, **fields))
     return people, remap[instances]
+
+
+def foot_point(instances: np.ndarray, i: int, box: tuple[slice, slice], sx: float = 1.0, sy: float = 1.0
+               ) -> tuple[float, float]:
+    """The lowest point (x, y) of instance i, whose box (rows, columns) is `box`: the mean column of
+    its bottom row's pixels, at that row's lower edge; in the pixels of a frame sx, sy times the
+    instance map's size (pixel centres at integers)."""
+    bottom = instances[box[0].stop - 1, box[1]] == i
+    foot_col = box[1].start + float(np.flatnonzero(bottom).mean())
+    return (foot_col + 0.5) * sx - 0.5, box[0].stop * sy - 0.5
 
 
 def _grouped_quantiles(labels: np.ndarray, values: np.ndarray, count: int):

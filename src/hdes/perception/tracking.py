@@ -59,11 +59,8 @@ class _Track:
     def predicted(self, dt: float) -> np.ndarray:
         return self.state[:3] + dt * self.state[3:]
 
-    def predict(self, dt: float, accel: float) -> None:
-        f = np.eye(6)
-        f[:3, 3:] = dt * np.eye(3)
-        # white-noise acceleration, each axis alike: [[dt^4/4, dt^3/2], [dt^3/2, dt^2]] a^2 on (position, velocity)
-        q = np.kron(np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * accel**2, np.eye(3))
+    def predict(self, f: np.ndarray, q: np.ndarray) -> None:
+        """One step of the motion model: (6, 6) transition f and process noise q (`_motion`)."""
         self.state = f @ self.state
         self.cov = f @ self.cov @ f.T + q
 
@@ -73,6 +70,15 @@ class _Track:
         gain = self.cov @ h.T @ np.linalg.inv(s)
         self.state = self.state + gain @ (position - h @ self.state)
         self.cov = (np.eye(6) - gain @ h) @ self.cov
+
+
+def _motion(dt: float, accel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Constant velocity over dt seconds: the (6, 6) transition of (position, velocity) and its process
+    noise, white-noise acceleration accel (m/s^2) on each axis alike: [[dt^4/4, dt^3/2], [dt^3/2, dt^2]] a^2."""
+    f = np.eye(6)
+    f[:3, 3:] = dt * np.eye(3)
+    q = np.kron(np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * accel**2, np.eye(3))
+    return f, q
 
 
 class PersonTracker:
@@ -103,8 +109,10 @@ class PersonTracker:
         dt = 0.0 if self._last_s is None else max(0.0, timestamp_s - self._last_s)
         self._last_s = timestamp_s
         self._frames += 1
-        for track in self.tracks:
-            track.predict(dt, c.accel_mps2)
+        if self.tracks:
+            motion = _motion(dt, c.accel_mps2)
+            for track in self.tracks:
+                track.predict(*motion)
         sigmas = sigmas_m if sigmas_m is not None else [0.1 * p.distance_m for p in people]
         positions = np.array([p.centroid_m for p in people], np.float64).reshape(-1, 3)
         noises = [self._noise(pos, sigma) for pos, sigma in zip(positions, sigmas)]
