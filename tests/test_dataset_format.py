@@ -6,7 +6,7 @@ from hdes.cli import main
 from hdes.data.dataset import RGBDPersonDataset
 from hdes.data.format import depth_to_png, read_index, write_png
 from hdes.data.splits import make_splits
-from hdes.data.transforms import Transform, TransformConfig, hflip, resize, zoom_out
+from hdes.data.transforms import Transform, TransformConfig, hflip, person_window, resize, zoom_out
 
 
 def test_check_reports_statistics(tiny_dataset, capsys):
@@ -106,6 +106,28 @@ def test_zoom_out_shrinks_the_frame_into_a_mirrored_canvas_with_matching_intrins
     # the canonical camera sees the shrunk frame as twice as far away
     t = Transform(TransformConfig(False, canonical_focal_ratio=fx0 / 64, zoom_out=1.0, zoom_out_min_scale=0.5))
     assert 0.5 <= t(item, torch.Generator().manual_seed(0))["depth_scale"].item() <= 1.0
+
+
+def test_zoom_in_enlarges_a_window_around_a_person_with_matching_intrinsics(tiny_dataset):
+    item = hflip(RGBDPersonDataset(tiny_dataset, split=None)[0])  # 48x64, fx 50; the person in rows 10-39, columns 44-55
+    top, left, size = person_window(item, 0.5, torch.Generator().manual_seed(0))
+    assert size == (24, 32) and 0 <= top <= 24 and 28 <= left <= 32  # centred on a person pixel, inside the frame
+    assert (item["labels"][top:top + 24, left:left + 32] == 1).any()
+    assert person_window({**item, "labels": torch.zeros_like(item["labels"])}, 0.5) is None
+    fx0 = item["intrinsics"][0].item()
+    plain = Transform(TransformConfig(False, resize=(24, 32)))(item)
+    zoomed = Transform(TransformConfig(False, resize=(24, 32), zoom_in=1.0, zoom_in_min_ratio=0.5))(
+        item, torch.Generator().manual_seed(0))
+    assert zoomed["image"].shape == (3, 24, 32) and zoomed["labels"].shape == (24, 32)
+    fx, _, cx, _ = zoomed["intrinsics"].tolist()
+    ratio = 32 / 64 * fx0 / fx  # the window's width over the frame's
+    assert 0.5 <= ratio < 1 and fx > plain["intrinsics"][0].item()
+    assert (zoomed["labels"] == 1).sum() > (plain["labels"] == 1).sum()  # the person fills more of the image
+    assert set(zoomed["depth"].unique().tolist()) <= {0.0, 2.0, 4.0}  # metric depth kept, not rescaled
+    # the person's left edge keeps its ray (column 44 of the frame), to a pixel
+    first = int(torch.nonzero((zoomed["labels"] == 1).any(0))[0])
+    cx0 = item["intrinsics"][2].item()
+    assert abs((first - cx) / fx - (44 - cx0) / fx0) <= 1 / fx + 1 / fx0
 
 
 def test_transform_pipeline_crop_and_jitter(tiny_dataset):

@@ -243,6 +243,16 @@ def test_a_fresh_run_clears_the_logs_of_one_that_died_before_its_first_checkpoin
     assert not (out / "tensorboard" / "events.out.tfevents.0").exists()
 
 
+@pytest.mark.parametrize("options, message", [
+    ({"zoom_in": 1.5}, "--zoom-in 1.5 must be a share"),
+    ({"zoom_in_min_ratio": 0.0}, "--zoom-in-min-ratio 0.0 must be in"),
+    ({"frame_cache_size": (96, 128)}, "--frame-cache-size needs --frame-cache"),
+])
+def test_zoom_in_and_cache_size_options_are_checked(tmp_path, options, message):
+    with pytest.raises(ValueError, match=message):
+        config(tmp_path, tmp_path / "run", **options)
+
+
 def test_mixed_data_trains_on_every_train_split_and_validates_on_the_first(synth_set, tmp_path):
     """...reading every set from its frame cache at the training size."""
     from hdes.data.frame_cache import cache_folder

@@ -28,6 +28,10 @@ class TransformConfig:
     color_jitter: float = 0.0  # max relative change of brightness, contrast and saturation
     zoom_out: float = 0.0  # share of samples shrunk into a mirrored canvas of the same size (small people)
     zoom_out_min_scale: float = 0.3  # smallest shrink factor of zoom_out (uniform in [min, 1))
+    # share of samples cropped around a person and enlarged to the training size, before resizing (near
+    # people, cut by the border; sharp where the frames are larger than the training size)
+    zoom_in: float = 0.0
+    zoom_in_min_ratio: float = 0.5  # smallest side of the zoom_in crop over the frame's (uniform in [min, 1))
     canonical_focal_ratio: float | None = None  # fx / width of the canonical camera (None: metric depth)
 
 
@@ -91,6 +95,21 @@ def zoom_out(sample: dict, scale: float, top: int, left: int) -> dict:
     return out
 
 
+def person_window(sample: dict, ratio: float, generator: torch.Generator | None = None
+                  ) -> tuple[int, int, tuple[int, int]] | None:
+    """(top, left, (h, w)) of a window `ratio` times the sample's size, centred on a random person
+    pixel and moved inside the frame; None when the sample shows no person."""
+    rows, columns = torch.nonzero(sample["labels"] == PERSON_CLASS, as_tuple=True)
+    if not len(rows):
+        return None
+    height, width = sample["image"].shape[-2:]
+    size = (max(1, round(height * ratio)), max(1, round(width * ratio)))
+    pick = int(torch.randint(0, len(rows), (), generator=generator))
+    top = min(max(0, int(rows[pick]) - size[0] // 2), height - size[0])
+    left = min(max(0, int(columns[pick]) - size[1] // 2), width - size[1])
+    return top, left, size
+
+
 def color_jitter(sample: dict, strength: float, generator: torch.Generator | None = None) -> dict:
     factors = 1 + (torch.rand(3, generator=generator) * 2 - 1) * strength
     image = sample["image"] * factors[0]
@@ -114,6 +133,12 @@ class Transform:
     def __call__(self, sample: dict, generator: torch.Generator | None = None) -> dict:
         c = self.config
         g = generator
+        if c.zoom_in and torch.rand((), generator=g) < c.zoom_in:
+            ratio = c.zoom_in_min_ratio + (1 - c.zoom_in_min_ratio) * float(torch.rand((), generator=g))
+            window = person_window(sample, ratio, g)
+            if window is not None:  # the crop, enlarged to the training size (the frame's without --resize)
+                size = tuple(c.resize) if c.resize else tuple(sample["image"].shape[-2:])
+                sample = resize(crop(sample, window[0], window[1], window[2]), size)
         if c.resize and tuple(sample["image"].shape[-2:]) != tuple(c.resize):
             sample = resize(sample, c.resize)
         if c.crop:

@@ -76,12 +76,18 @@ class TrainConfig:
                                           size=True)
     frame_cache: bool = _opt(False, "decode every frame once into memory-mapped arrays at --resize "
                                     "(DATA/cache/HxW, rebuilt when the dataset changes) and train from them")
+    frame_cache_size: tuple[int, int] | None = _opt(None, "cache the frames at HxW instead of --resize, e.g. "
+                                                          "twice it for sharp --zoom-in crops", size=True)
     crop: tuple[int, int] | None = _opt(None, "random HxW crop after resizing", size=True)
     hflip: bool = _opt(True, "random horizontal flips")
     color_jitter: float = _opt(0.0, "brightness/contrast/saturation jitter")
     zoom_out: float = _opt(0.0, "share of samples shrunk by a random factor into a mirrored canvas of the same "
                                 "size, so that small, far people are common (border depth left out of the loss)")
     zoom_out_min_scale: float = _opt(0.3, "smallest shrink factor of --zoom-out")
+    zoom_in: float = _opt(0.0, "share of samples cropped around a random person pixel and enlarged to the training "
+                               "size before --resize, so that near people cut by the border are common (intrinsics "
+                               "follow; sharp with --frame-cache-size larger than --resize)")
+    zoom_in_min_ratio: float = _opt(0.5, "smallest side of the --zoom-in crop over the frame's (2x enlargement at 0.5)")
     depth_weight: float = _opt(1.0, "weight of the depth loss")
     seg_weight: float = _opt(1.0, "weight of the segmentation loss")
     person_depth_weight: float = _opt(0.0, "person pixels count 1+W times in the depth loss (0: the paper's)")
@@ -118,13 +124,16 @@ class TrainConfig:
         for value, allowed, flag in checks:
             if value not in allowed:
                 raise ValueError(f"{flag} {value!r}; choose one of: {', '.join(allowed)}")
-        for name in ("photo_negatives", "photo_backgrounds", "photo_textures", "zoom_out"):
+        for name in ("photo_negatives", "photo_backgrounds", "photo_textures", "zoom_out", "zoom_in"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"--{name.replace('_', '-')} {getattr(self, name)} must be a share in [0, 1]")
         if self.photo_negatives + self.photo_backgrounds > 1.0:
             raise ValueError("--photo-negatives plus --photo-backgrounds must be at most 1")
-        if not 0.0 < self.zoom_out_min_scale <= 1.0:
-            raise ValueError(f"--zoom-out-min-scale {self.zoom_out_min_scale} must be in (0, 1]")
+        for flag, value in (("--zoom-out-min-scale", self.zoom_out_min_scale), ("--zoom-in-min-ratio", self.zoom_in_min_ratio)):
+            if not 0.0 < value <= 1.0:
+                raise ValueError(f"{flag} {value} must be in (0, 1]")
+        if self.frame_cache_size is not None and not self.frame_cache:
+            raise ValueError("--frame-cache-size needs --frame-cache")
         if self.frame_cache and self.resize is None:
             raise ValueError("--frame-cache needs --resize HxW (the size the frames are cached at)")
         if self.canonical_focal_ratio is not None and not self.canonical_focal_ratio > 0:

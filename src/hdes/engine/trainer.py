@@ -82,12 +82,13 @@ def _loaders(config: TrainConfig, runtime: Runtime) -> tuple[DataLoader, Augment
         raise ValueError(f"--batch-size {config.recipe.batch_size} must be a multiple of the {runtime.world} processes")
     per_rank = config.recipe.batch_size // runtime.world
     geometry = dict(resize=config.resize, canonical_focal_ratio=config.canonical_focal_ratio)
-    cache_size = config.resize if config.frame_cache else None
+    cache_size = (config.frame_cache_size or config.resize) if config.frame_cache else None
     train_set = AugmentedDataset(
         ConcatDataset([RGBDPersonDataset(root, "train", cache_size=cache_size)
                        for root in (config.data, *config.mix_data)]),
         Transform(TransformConfig(config.hflip, crop=config.crop, color_jitter=config.color_jitter,
-                                  zoom_out=config.zoom_out, zoom_out_min_scale=config.zoom_out_min_scale, **geometry),
+                                  zoom_out=config.zoom_out, zoom_out_min_scale=config.zoom_out_min_scale,
+                                  zoom_in=config.zoom_in, zoom_in_min_ratio=config.zoom_in_min_ratio, **geometry),
                   _compositor(config)), config.seed)
     if len(train_set) < config.recipe.batch_size:
         raise ValueError(f"{', '.join((config.data, *config.mix_data))}: {len(train_set)} training frames, fewer than --batch-size "
