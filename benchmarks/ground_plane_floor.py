@@ -1,10 +1,10 @@
 """How well the ground-plane distance could do with a perfect network: the foot point taken from
 each person's exact mask, the floor from the camera's exact mounting, scored against the person's
 true distance (the median depth of its visible pixels), as `hdes run` measures it
-(`hdes.perception.people.foot_point`, `hdes.perception.geometry.foot_distance`; the floor just below
-the foot read from the exact depth). So what is left is the source's own error: how far the foot
-contact lies from the median of the visible body (a stride, a sitting person's feet, the body's
-thickness and turn), not the network's.
+(`hdes.perception.people.foot_point`, `hdes.perception.geometry.depth_below_foot` and
+`foot_distance`; the floor just below the foot read from the exact depth). So what is left is the
+source's own error: how far the foot contact lies from the median of the visible body (a stride, a
+sitting person's feet, the body's thickness and turn), not the network's.
 
     python benchmarks/ground_plane_floor.py --data runs/tracking_clips/random-92*-who [--json out.json]
 
@@ -27,7 +27,7 @@ import numpy as np
 from scipy.ndimage import find_objects
 
 from hdes.data.format import frame_paths, read_depth_m, read_index, read_mask, write_text
-from hdes.perception.geometry import GroundPlane, cut_by_bottom_edge, foot_distance
+from hdes.perception.geometry import GroundPlane, cut_by_bottom_edge, depth_below_foot, foot_distance
 from hdes.perception.people import foot_point
 
 MODEL_HW = (120, 160)  # the shipped model's output size (rows, columns)
@@ -48,14 +48,14 @@ def person_errors(root: Path, model_hw: tuple[int, int] = MODEL_HW) -> dict[str,
             exact = mask == person.id
             small = cv2.resize(exact.astype(np.float32), model_hw[::-1], interpolation=cv2.INTER_AREA) > 0.5
             for resolution, person_mask in (("frame", exact), ("model", small)):
-                box = find_objects(person_mask.astype(np.int32))
+                instance = person_mask.astype(np.int32)
+                box = find_objects(instance)
                 if not box:
                     continue
-                sy, sx = frame_hw[0] / person_mask.shape[0], frame_hw[1] / person_mask.shape[1]
-                u, v = foot_point(person_mask.astype(np.int32), 1, box[0], sx, sy)
-                below = depth[min(frame_hw[0] - 1, int(v + 0.5 + 0.02 * frame_hw[0])), int(round(u))]
-                z = foot_distance((u, v), person.bbox, plane, record.intrinsics, frame_hw,
-                                  float(below) if below > 0 else None)
+                sy, sx = frame_hw[0] / instance.shape[0], frame_hw[1] / instance.shape[1]
+                foot = foot_point(instance, 1, box[0], sx, sy)
+                z = foot_distance(foot, person.bbox, plane, record.intrinsics, frame_hw,
+                                  depth_below_foot(depth, foot, frame_hw))
                 if z is not None:
                     activity = record.extra.get("activities", {}).get(str(person.id), "unknown")
                     errors[resolution].append((activity, z / person.distance_m - 1))

@@ -195,6 +195,16 @@ def cut_by_bottom_edge(bbox: tuple[int, int, int, int], frame_height: int) -> bo
     return bbox[3] >= frame_height - 1
 
 
+def depth_below_foot(depth_m: np.ndarray, foot_px: tuple[float, float], frame_hw: tuple[int, int]) -> float | None:
+    """The depth (m) one row of depth_m (any resolution, e.g. the model's) below a foot point given in
+    frame pixels (frame_hw (H, W)): where the floor should be, for `foot_distance`; None where unknown (0)."""
+    h, w = depth_m.shape
+    u, v = foot_px
+    value = float(depth_m[min(h - 1, int((v + 0.5) * h / frame_hw[0]) + 1),
+                          min(w - 1, max(0, int((u + 0.5) * w / frame_hw[1])))])
+    return value if value > 0 else None
+
+
 def foot_distance(foot_px: tuple[float, float], bbox: tuple[int, int, int, int], plane: GroundPlane,
                   k: Intrinsics, frame_hw: tuple[int, int], floor_depth_m: float | None) -> float | None:
     """Distance (camera z, m) of a person standing on the plane at its lowest mask point.

@@ -17,7 +17,8 @@ import numpy as np
 from ..cameras import DEFAULT_CAMERA
 from ..deploy.processing import Prediction
 from .geometry import (DEFAULT_FUSION, DISTANCE_SOURCES, FusionCalibration, GroundPlane, check_camera_height,
-                       cut_by_bottom_edge, fit_ground_plane, floor_scale, foot_distance, fuse_distances,
+                       cut_by_bottom_edge, depth_below_foot, fit_ground_plane, floor_scale, foot_distance,
+                       fuse_distances,
                        height_prior_distance)
 from .people import PeopleConfig, Person, find_people, intrinsics_for
 from .tracking import PersonTracker, TrackerConfig
@@ -153,13 +154,8 @@ class Perception:
         sources = {"network": network}
         plane = self.plane
         if plane is not None and plane.source != "fitted":  # a metric floor: the mounting height is known
-            h, w = prediction.depth_m.shape
-            frame_h, frame_w = prediction.frame_hw
-            u, v = person.foot_px
-            below_row = min(h - 1, int((v + 0.5) * h / frame_h) + 1)
-            below = float(prediction.depth_m[below_row, min(w - 1, max(0, int((u + 0.5) * w / frame_w)))])
-            foot = foot_distance(person.foot_px, person.bbox, plane, self.intrinsics, prediction.frame_hw,
-                                 below if below > 0 else None)
+            below = depth_below_foot(prediction.depth_m, person.foot_px, prediction.frame_hw)
+            foot = foot_distance(person.foot_px, person.bbox, plane, self.intrinsics, prediction.frame_hw, below)
             sources["ground_plane"] = foot
             x0, y0, x1, y1 = person.bbox
             whole = foot is not None and y0 > 1 and (y1 - y0) >= 1.6 * (x1 - x0)  # upright, head in view

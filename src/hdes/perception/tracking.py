@@ -56,9 +56,6 @@ class _Track:
         self.missed = 0
         self.scale: float | None = None  # fused / network distance of this person, learnt where geometry applied
 
-    def predicted(self, dt: float) -> np.ndarray:
-        return self.state[:3] + dt * self.state[3:]
-
     def predict(self, f: np.ndarray, q: np.ndarray) -> None:
         """One step of the motion model: (6, 6) transition f and process noise q (`_motion`)."""
         self.state = f @ self.state
