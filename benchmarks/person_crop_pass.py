@@ -11,8 +11,9 @@ ground truth, against the median true depth there):
   and moved inside the frame, given to the Predictor as a frame of its own with the window's
   intrinsics (so at 1 / ratio times the resolution of the whole-frame pass at the network's input),
   over the person's pixels inside the window.
-Reported per model: the median relative error of both, of their geometric mean ("both"), and the
-same for the people wholly inside their window, and by true distance. A crop pass pays where
+Reported per model: the median relative error of both, of their geometric mean ("both", with the
+95 % bootstrap interval of its difference from "frame", people resampled), and the same for the
+people wholly inside their window, and by true distance. A crop pass pays where
 "crop" or "both" is below "frame".
 """
 
@@ -84,9 +85,18 @@ def summary(people: list[dict]) -> dict:
     if not people:
         return {"people": 0}
     frame, crop = np.array([p["frame"] for p in people]), np.array([p["crop"] for p in people])
+    both = (frame + crop) / 2
     return {"people": len(people), "frame": relative_error(frame), "crop": relative_error(crop),
-            "both": relative_error((frame + crop) / 2),
+            "both": relative_error(both), "both_minus_frame_95": paired_interval(frame, both),
             "crop_bias": round(float(np.expm1(np.median(crop))), 4)}
+
+
+def paired_interval(before: np.ndarray, after: np.ndarray, resamples: int = 2000) -> list[float]:
+    """95 % bootstrap interval of relative_error(after) - relative_error(before), people resampled."""
+    rng = np.random.default_rng(0)
+    picks = rng.integers(0, len(before), (resamples, len(before)))
+    differences = [relative_error(after[pick]) - relative_error(before[pick]) for pick in picks]
+    return [round(float(q), 4) for q in np.percentile(differences, [2.5, 97.5])]
 
 
 def main() -> None:
