@@ -18,8 +18,7 @@ from ..cameras import DEFAULT_CAMERA
 from ..deploy.processing import Prediction
 from .geometry import (DEFAULT_FUSION, DISTANCE_SOURCES, FusionCalibration, GroundPlane, check_camera_height,
                        cut_by_bottom_edge, depth_below_foot, fit_ground_plane, floor_scale, foot_distance,
-                       fuse_distances,
-                       height_prior_distance)
+                       fuse_distances, height_prior_distance)
 from .people import PeopleConfig, Person, find_people, intrinsics_for
 from .tracking import PersonTracker, TrackerConfig
 
