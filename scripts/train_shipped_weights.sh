@@ -83,17 +83,21 @@
 # Stage 25 (defined at the end of sitting 23 before it trained) started again from stage 18
 # (25cf245), as stage 23 did, with the same recipe on stage 24's sets: every set with WHO-calibrated
 # people, 32 500 frames, seen in one pass; a tie, not shipped.
-# Stage 26 (this script, defined in sitting 25 before it trained) is stage 23 (its sets, recipe and
-# start, stage 18) with zoom-in: 30 % of the samples are crops around a random person pixel, their
-# sides 0.5-1x the frame's, enlarged to 120x160 from frames cached at 240x320, so that near and cut
-# people are seen larger and sharp. Only the zoom-in differs from stage 23, so the comparison measures it.
-# At the end: bash scripts/check_stage.sh runs/v26-hdesnet stage26 last (release checks), then commit.
+# Stage 26 (defined in sitting 25 before it trained) is stage 23 (its sets, recipe and start, stage
+# 18) with zoom-in: 30 % of the samples are crops around a random person pixel, their sides 0.5-1x
+# the frame's, enlarged to 120x160 from frames cached at 240x320 (--zoom-in 0.3 --zoom-in-min-ratio
+# 0.5 --frame-cache-size 240x320); reproduced by this script at commit 06be4c7.
+# Stage 27 (this script, defined in sitting 26 before it trained) is stage 23 (its sets, recipe and
+# start) with the decoder grown from 96 to 128 channels (--model-option channels=128; --init grows
+# stage 18's weights so that the grown network starts computing exactly what stage 18 did). Only the
+# decoder's width differs from stage 23, so the comparison measures it.
+# At the end: bash scripts/check_stage.sh runs/v27-hdesnet stage27 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage26
-RUN=${RUN:-$RUNS/v26-hdesnet}
+STAGE=stage27
+RUN=${RUN:-$RUNS/v27-hdesnet}
 # where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
 INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
@@ -108,10 +112,10 @@ MIX=$(RUNS=$RUNS bash scripts/render_training_data.sh --list $STAGE | grep -vx "
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
-  $HDES train --model hdesnet --model-option refine=true --data $VALIDATION --mix-data $MIX \
+  $HDES train --model hdesnet --model-option refine=true --model-option channels=128 --data $VALIDATION --mix-data $MIX \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
-    --resize 120x160 --frame-cache --frame-cache-size 240x320 --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
+    --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
-    --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 --zoom-in 0.3 --zoom-in-min-ratio 0.5 \
+    --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 \
     --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --keep-validated --seed 0
 fi
