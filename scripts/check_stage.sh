@@ -7,7 +7,8 @@
 # 2. If it was published: its fusion calibration is measured and stored in it (the calibration
 #    clips, benchmarks/tracking_fusion.py --calibrate; since sitting 22 all clips here are the twins
 #    with WHO-calibrated people, --body-heights who), then tests/test_run.py (a single-frame person,
-#    the demo clip) must pass with it, and so must the tracking check (scripts/tracking_check.py: the
+#    the demo clip) and tests/test_deploy.py (since sitting 26: exports, reduced-precision agreement
+#    on the shipped model) must pass with it, and so must the tracking check (scripts/tracking_check.py: the
 #    development clips, the candidate against the committed weights) and the speed-path check
 #    (scripts/speed_path_check.py: the people measured at the network's output size against the
 #    prediction upsampled to the frame, on the 360 development frames); both since sitting 18. Else
@@ -36,12 +37,12 @@ if ! git diff --quiet -- $SHIPPED; then
   $PYTHON benchmarks/tracking_fusion.py $DEV --model runs/committed_weights.safetensors --json runs/tracking_dev_committed.json
   $PYTHON benchmarks/tracking_fusion.py $DEV --json docs/tracking_dev_$STAGE.json
   $PYTHON benchmarks/person_statistic.py --data runs/dev_clips/approach-930[0-5]-60-who --json docs/person_statistic_$STAGE.json
-  if $PYTHON -m pytest -q tests/test_run.py && $PYTHON scripts/tracking_check.py docs/tracking_dev_$STAGE.json runs/tracking_dev_committed.json \
+  if $PYTHON -m pytest -q tests/test_run.py tests/test_deploy.py && $PYTHON scripts/tracking_check.py docs/tracking_dev_$STAGE.json runs/tracking_dev_committed.json \
       && $PYTHON scripts/speed_path_check.py docs/person_statistic_$STAGE.json; then
     echo "check_stage: $WEIGHTS is the new shipped model"
   else
     git checkout -- $SHIPPED
-    echo "check_stage: $WEIGHTS held back: tests/test_run.py, the tracking check or the speed-path check fails with it; the shipped weights are unchanged"
+    echo "check_stage: $WEIGHTS held back: tests/test_run.py or tests/test_deploy.py, the tracking check or the speed-path check fails with it; the shipped weights are unchanged"
   fi
 fi
 $PYTHON benchmarks/evaluate_shipped.py --weights "$WEIGHTS" --out docs/model_card_eval_$STAGE.json \
