@@ -219,10 +219,11 @@ def _agreement(reference, results):
 
 # Thresholds measured on the shipped weights over these 24 frames (docs/BENCHMARKS.md, "Parity"):
 # bf16 keeps an 8-bit mantissa, so depth agreement stays near 1 and masks flip only on their edges;
-# INT8 (QDQ, per-channel, MinMax calibration on 24 frames) moves more pixels. The bounds leave
-# margin below the measured values so that another CPU's rounding does not fail them.
-REDUCED_PRECISION_BOUNDS = {"openvino-bf16": (0.998, 0.995), "onnxruntime-int8": (0.99, 0.99),
-                            "openvino-int8": (0.99, 0.99)}
+# INT8 (QDQ, per-channel 7-bit weights, MinMax calibration on 24 frames) moves more pixels. The
+# bounds leave margin below the measured values so that another CPU's rounding does not fail them;
+# the INT8 depth bound catches int16 saturation (stage 26 with 8-bit weights on AVX2: 98.3 %).
+REDUCED_PRECISION_BOUNDS = {"openvino-bf16": (0.998, 0.995), "onnxruntime-int8": (0.995, 0.99),
+                            "openvino-int8": (0.995, 0.99)}
 
 
 @pytest.fixture(scope="module")

@@ -81,7 +81,12 @@ def calibration_frames(calib: Path, info: ModelInfo, frames: int) -> _FrameReade
 
 
 def quantize_int8(onnx_path: Path, out: Path, reader: _FrameReader) -> Path:
-    """Static post-training INT8 (QDQ, per-channel weights) calibrated on real frames (`calibration_frames`)."""
+    """Static post-training INT8 (QDQ, per-channel 7-bit weights) calibrated on real frames (`calibration_frames`).
+
+    Weights use 7 of their 8 bits (`reduce_range`): x86 CPUs without VNNI (AVX2 only) sum pairs of
+    u8 x s8 products in int16, which saturates with full-range weights; OpenVINO and ONNX Runtime
+    both then lose depth on some scenes (docs/BENCHMARKS.md, "Parity").
+    """
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
@@ -90,7 +95,7 @@ def quantize_int8(onnx_path: Path, out: Path, reader: _FrameReader) -> Path:
         prepared = Path(work) / "prepared.onnx"
         quant_pre_process(str(onnx_path), str(prepared), skip_symbolic_shape=True)
         quantize_static(str(prepared), str(tmp), reader, quant_format=QuantFormat.QDQ, per_channel=True,
-                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        reduce_range=True, activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
                         calibrate_method=CalibrationMethod.MinMax)
         write_onnx_metadata(tmp, replace(info, precision="int8"))
     return out
