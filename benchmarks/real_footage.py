@@ -2,7 +2,7 @@
 and the false-positive share on person-free real photos that training never used.
 
     python benchmarks/real_footage.py [--model PATH] [--frames 100] [--out docs/real_footage_shipped.json]
-                                      [--sheet docs/real_footage_shipped.png]
+                                      [--sheet docs/real_footage_shipped.jpg]
 
 vtest.avi (Debian package opencv-doc; scripts/install_real_photos.sh installs it) is a static
 768x576 CCTV camera with people walking; it is test-only footage. The reference is OpenCV's MOG2
@@ -236,7 +236,7 @@ def main() -> None:
     parser.add_argument("--model", type=Path, default=None, help=".pt, .safetensors or .onnx (default: the shipped weights)")
     parser.add_argument("--frames", type=int, default=100, help="vtest frames to evaluate, evenly strided")
     parser.add_argument("--out", type=Path, default=None, help="write the results as JSON")
-    parser.add_argument("--sheet", type=Path, default=None, help="write a contact sheet (PNG)")
+    parser.add_argument("--sheet", type=Path, default=None, help="write a contact sheet (JPEG for .jpg, else PNG)")
     parser.add_argument("--photo-side", type=int, default=640, help="long side of the real photos, pixels")
     parser.add_argument("--threads", type=int, default=None, help="CPU threads for the model (default: the backend's)")
     parser.add_argument("--input-hw", type=parse_size, default=None, metavar="HxW",

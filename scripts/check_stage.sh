@@ -49,8 +49,8 @@ $PYTHON benchmarks/evaluate_shipped.py --weights "$WEIGHTS" --out docs/model_car
   --figures docs/fresh_scenes_$STAGE.jpg
 $PYTHON benchmarks/evaluate_shipped.py --weights "$WEIGHTS" --body-heights who --out docs/model_card_eval_${STAGE}_who.json
 $PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --out docs/real_footage_$STAGE.json \
-  --sheet docs/real_footage_$STAGE.png
+  --sheet docs/real_footage_$STAGE.jpg
 $PYTHON benchmarks/real_footage.py --model "$WEIGHTS" --input-hw 480x640 --out docs/real_footage_${STAGE}_480x640.json \
-  --sheet docs/real_footage_${STAGE}_480x640.png
+  --sheet docs/real_footage_${STAGE}_480x640.jpg
 cp "$RUN/log.csv" docs/training_log_$STAGE.csv
 $PYTHON scripts/learning_curve.py "$RUN" --out docs/learning_curve_$STAGE.png
