@@ -432,7 +432,8 @@ def _add_deploy_commands(commands) -> None:
     ex = commands.add_parser("export", help="export a checkpoint to ONNX, OpenVINO or TensorRT (fp32/fp16/bf16/int8)",
                              description="ONNX (opset 18, input 'image', outputs 'depth' and 'seg', hdes metadata), "
                                          "OpenVINO IR, or a TensorRT engine. INT8 is static post-training "
-                                         "quantization (QDQ, per-channel) calibrated on --calib frames.")
+                                         "quantization (QDQ, per-channel 7-bit weights, so that CPUs without VNNI do not saturate) "
+                                         "calibrated on --calib frames.")
     ex.add_argument("--ckpt", type=Path, required=True, help="checkpoint, or a run folder (its best.pt)")
     ex.add_argument("--format", required=True, choices=["onnx", "openvino", "tensorrt"])
     ex.add_argument("--precision", default="fp32", choices=["fp32", "fp16", "bf16", "int8"],
