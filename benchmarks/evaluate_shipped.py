@@ -2,7 +2,7 @@
 the cross-camera test (a 90 deg, 640x480 camera with and without its intrinsics).
 
     python benchmarks/evaluate_shipped.py [--frames 200] [--weights PATH] [--out docs/model_card_eval.json]
-                                          [--figures docs/fresh_scenes.jpg] [--body-heights who]
+                                          [--figures docs/fresh_scenes.jpg] [--body-heights who] [--flip-average]
 
 The test sets use seeds 9000 + k, which no training run uses, at each preset's native
 resolution; the Predictor's resizing is reproduced by `hdes eval` (frames resized to the
@@ -56,6 +56,8 @@ def main() -> None:
     parser.add_argument("--body-heights", default="uniform", choices=BODY_HEIGHTS,
                         help="how the people's ages and heights are drawn (hdes data synth --body-heights; "
                              "default: %(default)s)")
+    parser.add_argument("--flip-average", action="store_true", help="score the weights averaged with the mirror "
+                                                                    "image (hdes eval --flip-average)")
     args = parser.parse_args()
     results, panels = {}, []
     for set_name in args.sets.split(","):
@@ -70,7 +72,7 @@ def main() -> None:
             out = args.work / f"{label.replace(', ', '-').replace(' ', '_')}.json"
             figures = args.work / "figures" / out.stem if args.figures and use_intrinsics else None
             run_evaluation(args.weights, data, split="all", json_out=out, workers=args.workers,
-                           use_intrinsics=use_intrinsics, figures=figures)
+                           use_intrinsics=use_intrinsics, figures=figures, flip_average=args.flip_average)
             results[label] = json.loads(out.read_text())
             if figures:
                 panels += sorted(figures.glob("*.png"))[:2]

@@ -2,7 +2,7 @@
 and the false-positive share on person-free real photos that training never used.
 
     python benchmarks/real_footage.py [--model PATH] [--frames 100] [--out docs/real_footage_shipped.json]
-                                      [--sheet docs/real_footage_shipped.jpg]
+                                      [--sheet docs/real_footage_shipped.jpg] [--input-hw HxW] [--flip-average]
 
 vtest.avi (Debian package opencv-doc; scripts/install_real_photos.sh installs it) is a static
 768x576 CCTV camera with people walking; it is test-only footage. The reference is OpenCV's MOG2
@@ -242,6 +242,8 @@ def main() -> None:
     parser.add_argument("--input-hw", type=parse_size, default=None, metavar="HxW",
                         help="run the network at this input size instead of its own (torch weights): does a "
                              "larger input find the small people of vtest?")
+    parser.add_argument("--flip-average", action="store_true", help="average each frame with its mirror image "
+                                                                    "(hdes run --flip-average)")
     ref = ReferenceConfig()
     for name, default in asdict(ref).items():
         parser.add_argument(f"--{name.replace('_', '-')}", type=type(default), default=default)
@@ -256,7 +258,7 @@ def main() -> None:
     if args.model is not None and not args.model.is_file():
         sys.exit(f"error: {args.model}: no such model file")
     try:
-        predictor = Predictor(args.model, threads=args.threads, input_hw=args.input_hw)
+        predictor = Predictor(args.model, threads=args.threads, input_hw=args.input_hw, flip_average=args.flip_average)
     except (OSError, ValueError, RuntimeError, KeyError) as e:
         sys.exit(f"error: {args.model or 'shipped weights'}: cannot load the model ({e})")
 
@@ -267,7 +269,7 @@ def main() -> None:
     people_shares, _ = photo_shares(predictor, "test_people", args.photo_side)
     neg_summary, people_summary = share_stats(neg_shares), share_stats(people_shares)
     result = {"model": str(args.model) if args.model else "shipped weights", "input_hw": predictor.input_hw,
-              "video": str(video),
+              "flip_average": args.flip_average, "video": str(video),
               "reference": asdict(cfg), "vtest": video_summary,
               "test_negatives": neg_summary, "test_people_predicted_share": people_summary,
               "targets": TARGETS, "targets_met": targets_met(video_summary, neg_summary),

@@ -1,7 +1,8 @@
 """End-to-end FPS of `hdes run` beside the network-only FPS measured in the same run, with the
 median time of each pipeline stage.
 
-    python benchmarks/run_speed.py [--frames 100] [--repeats 3] [--backends openvino] [--threads 2] [--json docs/run_speed.json]
+    python benchmarks/run_speed.py [--frames 100] [--repeats 3] [--backends openvino] [--threads 2] [--flip-average]
+                                   [--json docs/run_speed.json]
 
 Cases: 240x320 frames with JSON lines only, 480x640 frames with JSON lines only, and 240x320
 frames with the annotated video and JSON lines. The clip is synthetic (cad60, approach scenario)
@@ -41,12 +42,13 @@ CASES = (("240x320", "JSON lines", False), ("480x640", "JSON lines", False), ("2
 
 def network_fps(predictor: Predictor, frame_hw: tuple[int, int], repeats: int = 50) -> float:
     """Frames per second of the backend's forward pass alone (`repeats` runs / their total time,
-    after 5 warm-up runs)."""
+    after 5 warm-up runs; two passes a frame with flip averaging)."""
     x = preprocess(np.zeros((1, *frame_hw, 3), np.uint8), predictor.input_hw)
     times = []
     for i in range(repeats + 5):
         start = time.perf_counter()
-        predictor.backend.run(x)
+        for _ in range(2 if predictor.flip_average else 1):
+            predictor.backend.run(x)
         if i >= 5:
             times.append(time.perf_counter() - start)
     return len(times) / float(np.sum(times))
@@ -67,13 +69,15 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1, help="rounds of all cases, interleaved (default: %(default)s)")
     parser.add_argument("--backends", default="openvino", help=f"comma separated: {', '.join(BACKEND_SPECS)}")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--flip-average", action="store_true", help="each frame averaged with its mirror image "
+                                                                    "(hdes run --flip-average): the network runs twice")
     parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     config = load_checkpoint(default_model_path())["config"]
     size = tuple(config["resize"]) if config.get("resize") else (240, 320)
     results = {"cpu": cpu_name(), "threads": args.threads, "model_input": f"{size[0]}x{size[1]}",
-               "frames": args.frames, "note": args.note, "runs": []}
+               "frames": args.frames, "flip_average": args.flip_average, "note": args.note, "runs": []}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         generate(SynthConfig(preset="cad60", frames=args.frames, seed=8000, sequence_length=args.frames,
@@ -88,7 +92,7 @@ def main() -> None:
                 path = export_checkpoint(default_model_path(), "onnx" if backend == "onnxruntime" else "openvino",
                                          tmp / f"m-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}",
                                          precision=precision, input_hw=size, calib=tmp / "cad60")
-            predictor = Predictor(path, backend=backend, threads=args.threads)
+            predictor = Predictor(path, backend=backend, threads=args.threads, flip_average=args.flip_average)
             for round_ in range(1, args.repeats + 1):
                 for label, output, draw in CASES:
                     row = {"backend": spec, "round": round_, **measure(predictor, clips[label], label, output, draw,

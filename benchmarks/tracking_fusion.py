@@ -87,15 +87,17 @@ def main() -> None:
                         help="give the camera's height only: its pitch is fitted from the predicted depth")
     parser.add_argument("--input-size", metavar="HxW", help="the network's input, as `hdes run --input-size` "
                                                             "(default: the model's)")
+    parser.add_argument("--flip-average", action="store_true", help="average each frame with its mirror image, "
+                                                                    "as `hdes run --flip-average`")
     parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--clips-dir", type=Path,
                         help="keep the rendered clips here and reuse them on the next run (default: a temporary folder)")
     args = parser.parse_args()
     if args.calibrate and (args.first_seed not in (None, CALIBRATION_SEED) or args.scenario != "random"
-                           or args.pitch_unknown or args.input_size):
+                           or args.pitch_unknown or args.input_size or args.flip_average):
         parser.error(f"--calibrate measures on the calibration clips only (random scenario, seeds {CALIBRATION_SEED}+, "
-                     f"the mounting known, the model's input size)")
+                     f"the mounting known, the model's input size, one pass)")
     if args.calibrate:
         args.first_seed, args.no_demo = CALIBRATION_SEED, True
     input_hw = tuple(int(v) for v in args.input_size.split("x")) if args.input_size else None
@@ -104,7 +106,7 @@ def main() -> None:
     weights = Path(args.model) if args.model else default_model_path()
     if args.calibrate and weights.suffix != ".safetensors":
         parser.error(f"--calibrate writes into .safetensors weights, not {weights}")
-    predictor = Predictor(weights, threads=args.threads, input_hw=input_hw)
+    predictor = Predictor(weights, threads=args.threads, input_hw=input_hw, flip_average=args.flip_average)
     sets = {} if args.no_demo else {"demo clip (approach, 60 frames)": [
         SynthConfig(preset="cad60", frames=60, seed=3, sequence_length=60, scenario="approach",
                     body_heights=args.body_heights)]}
@@ -114,6 +116,7 @@ def main() -> None:
     results = {"cpu": cpu_name(), "model": args.model or "shipped", "accel_mps2": args.accel,
                "body_heights": args.body_heights,
                "fuse": args.fuse, "pitch": "fitted" if args.pitch_unknown else "given", "input_hw": input_hw or "the model's",
+               "flip_average": args.flip_average,
                "note": args.note, "sets": {}}
     tracker = TrackerConfig(accel_mps2=args.accel)
     everything = PeopleScore()

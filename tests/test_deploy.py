@@ -86,6 +86,19 @@ def test_single_frame_and_batch_api(model, frames):
         predictor.predict(frames[0].astype(np.float32))
 
 
+def test_flip_average_answers_a_mirrored_frame_with_the_mirrored_prediction(model, frames, exported):
+    """The network alone is not mirror-symmetric (strided convolutions sample from the left edge);
+    averaged with its mirror image, every backend's prediction is."""
+    mirror = np.ascontiguousarray(frames[0][:, ::-1])
+    plain = Predictor(model)
+    assert np.abs(plain.predict(frames[0]).depth_m - plain.predict(mirror).depth_m[:, ::-1]).max() > 1e-3
+    for source in (model, exported["onnx"], exported["openvino"]):
+        predictor = Predictor(source, flip_average=True)
+        a, b = predictor.predict(frames[0]), predictor.predict(mirror)
+        assert np.allclose(a.depth_m, b.depth_m[:, ::-1], rtol=1e-4, atol=1e-5)
+        assert np.allclose(a.person_prob, b.person_prob[:, ::-1], atol=1e-5)
+
+
 def test_missing_backend_package_is_one_line(monkeypatch, exported):
     import builtins
 

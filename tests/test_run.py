@@ -340,7 +340,7 @@ def test_demo_outputs_are_readable(demo_run):
     assert (out / "sheet.png").exists()
 
 
-@pytest.mark.parametrize("input_size", [[], ["--input-size", "240x320"]])
+@pytest.mark.parametrize("input_size", [[], ["--input-size", "240x320"], ["--flip-average"]])
 def test_run_finds_the_person_in_a_synthetic_frame_at_the_right_distance(tmp_path, synthetic_frames, capsys,
                                                                          input_size):
     rgb, _, _, record = synthetic_frames[1]

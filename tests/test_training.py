@@ -19,7 +19,7 @@ from hdes.data.format import read_index
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.engine.checkpoint import model_from_checkpoint
 from hdes.engine.config import TrainConfig, resolve_recipe
-from hdes.engine.evaluate import run_evaluation
+from hdes.engine.evaluate import MirrorAveraged, run_evaluation
 from hdes.engine.trainer import train
 
 TINY_MODEL = {"width_mult": 0.25, "channels": 16}
@@ -143,16 +143,22 @@ def test_eval_reproduces_the_metrics_module(synth_set, tmp_path, capsys):
                  str(tmp_path / "eval.json"), "--figures", str(tmp_path / "fig"), "--workers", "0"]) == 0
     printed = capsys.readouterr().out
     assert "| RMSE (m) ↓ |" in printed and "People IoU" in printed
-    reported = json.loads((tmp_path / "eval.json").read_text())
+    assert main(["eval", "--ckpt", str(tmp_path / "run"), "--data", str(synth_set), "--json",
+                 str(tmp_path / "eval_flip.json"), "--workers", "0", "--flip-average"]) == 0
     model, _ = model_from_checkpoint(tmp_path / "run" / "best.pt")
     model.eval()
-    evaluator = Evaluator()
-    with torch.no_grad():
-        for item in RGBDPersonDataset(synth_set, "test"):
-            evaluator.update(model(item["image"][None]), item["depth"][None], item["labels"][None])
-    expected = evaluator.compute()
-    for key in ("rmse", "mae", "absrel", "delta1", "people_iou", "miou", "person_rmse"):
-        assert reported[key] == pytest.approx(expected[key], rel=1e-5, abs=1e-7), key
+    for name, net in (("eval.json", model), ("eval_flip.json", MirrorAveraged(model))):
+        reported = json.loads((tmp_path / name).read_text())
+        evaluator = Evaluator()
+        with torch.no_grad():
+            for item in RGBDPersonDataset(synth_set, "test"):
+                evaluator.update(net(item["image"][None]), item["depth"][None], item["labels"][None])
+        expected = evaluator.compute()
+        for key in ("rmse", "mae", "absrel", "delta1", "people_iou", "miou", "person_rmse"):
+            assert reported[key] == pytest.approx(expected[key], rel=1e-5, abs=1e-7), (name, key)
+    assert json.loads((tmp_path / "eval_flip.json").read_text())["rmse"] != json.loads(
+        (tmp_path / "eval.json").read_text())["rmse"]
+    reported = json.loads((tmp_path / "eval.json").read_text())
     assert len(list((tmp_path / "fig").glob("*.png"))) == 4
     assert "person_distance_rel_each" not in reported  # only when asked for
     run_evaluation(tmp_path / "run" / "best.pt", synth_set, json_out=tmp_path / "each.json", workers=0, per_person=True)

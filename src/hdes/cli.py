@@ -188,7 +188,7 @@ def _eval(args: argparse.Namespace) -> int:
 
     print(run_evaluation(args.ckpt, args.data, split=args.split, json_out=args.json, figures=args.figures,
                          batch_size=args.batch_size, workers=args.workers, device=args.device,
-                         resize=_size(args.resize)))
+                         resize=_size(args.resize), flip_average=args.flip_average))
     return 0
 
 
@@ -221,7 +221,8 @@ def _open_predictor(args: argparse.Namespace):
     from .deploy.predictor import Predictor, default_model_path
 
     return Predictor(Path(args.model) if args.model else default_model_path(), backend=args.backend,
-                     device=args.device, threads=args.threads, input_hw=_size(args.input_size))
+                     device=args.device, threads=args.threads, input_hw=_size(args.input_size),
+                     flip_average=args.flip_average)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -344,6 +345,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_flip_average_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--flip-average", action="store_true",
+                        help="also run the network on each frame's mirror image and average the two: twice the "
+                             "network's time for better distances and masks (docs/BENCHMARKS.md, flip averaging)")
+
+
 def _add_predictor_arguments(parser: argparse.ArgumentParser) -> None:
     """The model, runtime and camera flags that `hdes run` and `hdes serve` share."""
     from .cameras import CAMERAS, DEFAULT_CAMERA
@@ -358,6 +365,7 @@ def _add_predictor_arguments(parser: argparse.ArgumentParser) -> None:
                         help="network input size (default: the model's, 120x160); larger finds smaller, farther "
                              "people at a quadratic cost in speed, and the depth then comes from a second pass at "
                              "the model's size (torch weights and dynamic exports)")
+    _add_flip_average_argument(parser)
     parser.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels of the frames")
     parser.add_argument("--hfov", type=float, help="horizontal field of view in degrees (instead of --intrinsics)")
     parser.add_argument("--camera", default=DEFAULT_CAMERA, choices=sorted(CAMERAS),
@@ -517,6 +525,7 @@ def _add_train_commands(commands) -> None:
     ev.add_argument("--workers", type=int, default=2)
     ev.add_argument("--device", default="auto")
     ev.add_argument("--resize", metavar="HxW", help="resize frames (default: the run's training size)")
+    _add_flip_average_argument(ev)
     ev.set_defaults(handler=_eval)
 
 

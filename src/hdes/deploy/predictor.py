@@ -12,7 +12,7 @@ import numpy as np
 from ..canonical_camera import camera_focal_ratio, depth_scale, input_focal_ratio
 from ..data.format import Intrinsics
 from .backends import open_backend
-from .processing import Prediction, as_batch, postprocess, preprocess
+from .processing import Prediction, as_batch, average_with_mirror, postprocess, preprocess
 
 
 class Predictor:
@@ -23,20 +23,24 @@ class Predictor:
         result = predictor.predict(rgb)                               # (H, W, 3) uint8
         result.depth_m, result.person_prob, result.person_mask        # (h, w) each, the model's resolution
         predictor.predict(rgb, full_resolution=True)                  # (H, W) each, the frame's
+        Predictor(flip_average=True)                                  # the mirror image too: 2x the network
 
     Frames are resized to the model's input size (when it has one), the same way for every backend.
     People with distances and track ids: `hdes.perception.Perception(predictor)`.
     """
 
     def __init__(self, path_or_model=None, backend: str | None = None, device: str = "cpu",
-                 threads: int | None = None, input_hw: tuple[int, int] | None = None):
+                 threads: int | None = None, input_hw: tuple[int, int] | None = None, flip_average: bool = False):
         """path_or_model: a model file or module (default: the shipped weights); backend: torch,
         onnxruntime, openvino or tensorrt (default: from the file's suffix, as `backends.backend_for`);
-        input_hw overrides the model's input size (torch and dynamic exports accept any size)."""
+        input_hw overrides the model's input size (torch and dynamic exports accept any size);
+        flip_average also runs the network on each frame's mirror image and averages the two
+        (`average_with_mirror`): twice the network's time, a little more accuracy (docs/BENCHMARKS.md)."""
         source = default_model_path() if path_or_model is None else path_or_model
         self.model_path = Path(source) if isinstance(source, (str, Path)) else None  # None: a module
         self.backend = open_backend(source, backend, device, threads)
         self.info = replace(self.backend.info, input_hw=input_hw) if input_hw else self.backend.info
+        self.flip_average = flip_average
 
     @property
     def input_hw(self) -> tuple[int, int] | None:
@@ -63,6 +67,10 @@ class Predictor:
         x = preprocess(batch, self.input_hw)
         preprocessed = time.perf_counter()
         depth, seg = self.backend.run(x)
+        if self.flip_average:  # copies first: a backend may reuse its output buffers on the next run
+            depth, seg = np.array(depth), np.array(seg)
+            depth_mirror, seg_mirror = self.backend.run(np.ascontiguousarray(x[..., ::-1]))
+            depth, seg = average_with_mirror(depth, seg, depth_mirror[..., ::-1], seg_mirror[..., ::-1])
         scale = self._depth_scale(batch.shape[2], intrinsics)
         if scale != 1.0:
             depth = depth * scale
@@ -74,7 +82,6 @@ class Predictor:
                  "postprocess": 1000 * (time.perf_counter() - ran)}
         results = [replace(result, speed_ms=speed) for result in results]
         return results[0] if single else results
-
 
     def _depth_scale(self, frame_width: int, intrinsics: Intrinsics | None) -> float:
         """Metres per unit of network depth (canonical-camera models), at the input width in use; the

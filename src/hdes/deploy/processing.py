@@ -78,6 +78,13 @@ def preprocess(batch: np.ndarray, input_hw: tuple[int, int] | None) -> np.ndarra
     return np.ascontiguousarray(batch.transpose(0, 3, 1, 2), dtype=np.float32) * np.float32(1 / 255)
 
 
+def average_with_mirror(depth, seg, depth_mirror, seg_mirror):
+    """The outputs of a frame and of its mirror image (flipped back to the frame) -> one output:
+    depth (B, 1, h, w) m as their geometric mean, seg logits (B, C, h, w) as their mean. NumPy
+    arrays or torch tensors; depths are >= 0."""
+    return (depth * depth_mirror) ** 0.5, (seg + seg_mirror) / 2
+
+
 def postprocess(depth: np.ndarray, seg: np.ndarray, frame_hw: tuple[int, int], max_depth_m: float
                 ) -> list[Prediction]:
     """Model outputs depth (B, 1, h, w) m and seg logits (B, C, h, w) -> per-frame Predictions at (h, w)."""

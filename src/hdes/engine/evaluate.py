@@ -12,6 +12,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from ..data.format import MAX_DEPTH_M
+from ..deploy.processing import average_with_mirror
 from ..metrics import Evaluator
 from ..resample import upsample_outputs
 from ..visualize import colorize_depth, grid, overlay_instances
@@ -44,6 +45,21 @@ def person_distance_errors(pred_m: torch.Tensor, gt_m: torch.Tensor, instance: t
                 err = abs(pred_i[pixels].median().item() - gt_d)
                 errors.append((err, err / gt_d, item))
     return errors
+
+
+class MirrorAveraged(nn.Module):
+    """A depth/segmentation model run on each image and on its mirror image, the two outputs
+    averaged (`hdes.deploy.processing.average_with_mirror`): what `Predictor(flip_average=True)` does."""
+
+    def __init__(self, model: nn.Module):
+        super().__init__()
+        self.model, self.num_classes = model, model.num_classes
+
+    def forward(self, image: torch.Tensor) -> dict[str, torch.Tensor]:
+        outputs, mirror = self.model(image), self.model(image.flip(-1))
+        depth, seg = average_with_mirror(outputs["depth"], outputs["seg"], mirror["depth"].flip(-1),
+                                         mirror["seg"].flip(-1))
+        return {"depth": depth, "seg": seg}
 
 
 @torch.no_grad()
@@ -136,13 +152,15 @@ def write_figures(model: nn.Module, loader: DataLoader, out: Path, runtime: Runt
 
 def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Path | None = None,
                    figures: Path | None = None, batch_size: int = 8, workers: int = 2, device: str = "auto",
-                   resize: tuple[int, int] | None = None, use_intrinsics: bool = True, per_person: bool = False) -> str:
+                   resize: tuple[int, int] | None = None, use_intrinsics: bool = True, per_person: bool = False,
+                   flip_average: bool = False) -> str:
     """`hdes eval`: metrics of a checkpoint on a dataset split; returns the printed table.
     per_person: the JSON also lists every person's distance error (in the dataset's order, so that
     two checkpoints scored on one dataset pair up person by person).
 
     use_intrinsics False: a canonical-camera model is told nothing about the frames' camera and
-    assumes its canonical one (to measure what the intrinsics are worth).
+    assumes its canonical one (to measure what the intrinsics are worth). flip_average: the model
+    as `MirrorAveraged`.
     """
     import json
 
@@ -156,7 +174,7 @@ def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Pat
     model, checkpoint = model_from_checkpoint(ckpt)
     config = TrainConfig.from_dict(checkpoint["config"])
     runtime = Runtime(resolve_device(device))
-    model = model.to(runtime.device)
+    model = (MirrorAveraged(model) if flip_average else model).to(runtime.device)
     size = resize or config.resize
     ratio = input_focal_ratio(config.canonical_focal_ratio, config.resize and config.resize[1], size and size[1])
     dataset = RGBDPersonDataset(data, None if split == "all" else split,
@@ -168,7 +186,7 @@ def run_evaluation(ckpt: Path, data: Path, *, split: str = "test", json_out: Pat
     results = evaluate(model, loader, runtime, num_classes=model.num_classes, max_depth_m=config.max_depth_m,
                        per_person=per_person)
     results.update({"checkpoint": checkpoint["path"], "data": str(data), "split": split,
-                    "model": config.model, "model_options": config.model_options})
+                    "model": config.model, "model_options": config.model_options, "flip_average": flip_average})
     if json_out:
         from ..data.format import write_text
 
