@@ -87,22 +87,24 @@
 # 18) with zoom-in: 30 % of the samples are crops around a random person pixel, their sides 0.5-1x
 # the frame's, enlarged to 120x160 from frames cached at 240x320 (--zoom-in 0.3 --zoom-in-min-ratio
 # 0.5 --frame-cache-size 240x320); reproduced by this script at commit 06be4c7.
-# Stage 27 (this script, defined in sitting 26 before it trained) is stage 23 (its sets, recipe and
-# start) with the decoder grown from 96 to 128 channels (--model-option channels=128; --init grows
-# stage 18's weights so that the grown network starts computing exactly what stage 18 did). Only the
-# decoder's width differs from stage 23, so the comparison measures it.
-# At the end: bash scripts/check_stage.sh runs/v27-hdesnet stage27 last (release checks), then commit.
+# Stage 27 (defined in sitting 26 before it trained) is stage 23 (its sets, recipe and start) with
+# the decoder grown from 96 to 128 channels (--model-option channels=128); a tie, not shipped;
+# reproduced by this script at commit c023bb0.
+# Stage 28 (this script, defined in sitting 27 before it trained) continues the shipped stage 26
+# (its fp32, committed in 2588fa2) with stage 26's recipe (zoom-in) on stage 24's sets: stage 23's
+# and 8000 scenes with WHO-calibrated people that stage 26 never saw (v24-*-scenes-who), 1 epoch.
+# At the end: bash scripts/check_stage.sh runs/v28-hdesnet stage28 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage27
-RUN=${RUN:-$RUNS/v27-hdesnet}
-# where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
+STAGE=stage28
+RUN=${RUN:-$RUNS/v28-hdesnet}
+# where the stage starts: stage 26's fp32 weights, committed in 2588fa2 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage26_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 25cf245:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show 2588fa2:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
 HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh $STAGE   # deterministic from the seeds; only missing frames render
@@ -112,10 +114,10 @@ MIX=$(RUNS=$RUNS bash scripts/render_training_data.sh --list $STAGE | grep -vx "
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
 else
-  $HDES train --model hdesnet --model-option refine=true --model-option channels=128 --data $VALIDATION --mix-data $MIX \
+  $HDES train --model hdesnet --model-option refine=true --data $VALIDATION --mix-data $MIX \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
-    --resize 120x160 --frame-cache --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
+    --resize 120x160 --frame-cache --frame-cache-size 240x320 --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
-    --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 \
+    --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 --zoom-in 0.3 --zoom-in-min-ratio 0.5 \
     --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --keep-validated --seed 0
 fi
