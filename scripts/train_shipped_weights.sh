@@ -90,21 +90,27 @@
 # Stage 27 (defined in sitting 26 before it trained) is stage 23 (its sets, recipe and start) with
 # the decoder grown from 96 to 128 channels (--model-option channels=128); a tie, not shipped;
 # reproduced by this script at commit c023bb0.
-# Stage 28 (this script, defined in sitting 27 before it trained) continues the shipped stage 26
-# (its fp32, committed in 2588fa2) with stage 26's recipe (zoom-in) on stage 24's sets: stage 23's
-# and 8000 scenes with WHO-calibrated people that stage 26 never saw (v24-*-scenes-who), 1 epoch.
-# At the end: bash scripts/check_stage.sh runs/v28-hdesnet stage28 last (release checks), then commit.
+# Stage 28 (defined in sitting 27 before it trained) continued the shipped stage 26 (its fp32,
+# committed in 2588fa2) with stage 26's recipe (zoom-in) on stage 24's sets: stage 23's and 8000
+# scenes with WHO-calibrated people that stage 26 never saw (v24-*-scenes-who), 1 epoch; not shipped
+# (sitting 28: pooled +0.16 points); reproduced by this script at commit 34d1814.
+# Stage 29 (defined in sitting 28 before it trained) was stage 26 (its sets, start and recipe:
+# stage 23's sets from stage 18) with the zoom-in on half the samples instead of 30 %; not shipped
+# (sitting 28: pooled +0.23 points).
+# Stage 30 (this script, defined in sitting 28 before it trained) is stage 26 exactly with another
+# seed (--seed 1): how far two runs of one recipe differ on the selection sets.
+# At the end: bash scripts/check_stage.sh runs/v30-hdesnet stage30 last (release checks), then commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage28
-RUN=${RUN:-$RUNS/v28-hdesnet}
-# where the stage starts: stage 26's fp32 weights, committed in 2588fa2 (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage26_fp32.safetensors}
+STAGE=stage30
+RUN=${RUN:-$RUNS/v30-hdesnet}
+# where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 2588fa2:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show 25cf245:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
 HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh $STAGE   # deterministic from the seeds; only missing frames render
@@ -119,5 +125,5 @@ else
     --resize 120x160 --frame-cache --frame-cache-size 240x320 --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 --zoom-in 0.3 --zoom-in-min-ratio 0.5 \
-    --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --keep-validated --seed 0
+    --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --keep-validated --seed 1
 fi
