@@ -96,7 +96,7 @@
 # (sitting 28: pooled +0.16 points); reproduced by this script at commit 34d1814.
 # Stage 29 (defined in sitting 28 before it trained) was stage 26 (its sets, start and recipe:
 # stage 23's sets from stage 18) with the zoom-in on half the samples instead of 30 %; not shipped
-# (sitting 28: pooled +0.23 points).
+# (sitting 28: pooled +0.23 points); reproduced by this script with --zoom-in 0.5 and --seed 0.
 # Stage 30 (this script, defined in sitting 28 before it trained) is stage 26 exactly with another
 # seed (--seed 1): how far two runs of one recipe differ on the selection sets.
 # At the end: bash scripts/check_stage.sh runs/v30-hdesnet stage30 last (release checks), then commit.
