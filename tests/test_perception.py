@@ -119,3 +119,22 @@ def test_a_track_carries_its_persons_geometry_scale_into_frames_the_network_alon
     assert person.distance_sources == ("network", "track_scale") and person.distance_sources_m["track_scale"] == pytest.approx(3.6)
     (plain,) = PersonTracker(TrackerConfig(min_hits=1, scale_gain=0.0)).update([alone], 0.0)
     assert plain.distance_raw_m == 4.0 and plain.distance_sources == ("network",)
+
+
+def test_a_track_matched_on_other_positions_reports_its_own_distance_and_velocity():
+    """The tracker filters positions 5 % farther than the reported distances (hdes run's two fusions):
+    it reports the reported scale, approaching at 1 m/s, and the frames the network alone measures
+    follow both the geometry scale and that ratio."""
+    tracker = PersonTracker(TrackerConfig(min_hits=1, velocity_after_frames=3))
+    for step in range(10):
+        z = 4.0 - 0.1 * step  # reported
+        person = replace(_detection(z, (40, 20, 60, 100)), distance_sources_m={"network": 1.1 * z, "ground_plane": z},
+                         distance_sources=("network", "ground_plane"))
+        (reported,) = tracker.update([person], 0.1 * step, positions_m=[(0.0, 0.0, 1.05 * z)])
+    assert tracker.tracks[0].state[2] == pytest.approx(1.05 * z, rel=0.02)  # the filter holds the matched positions
+    assert reported.distance_m == pytest.approx(z, rel=0.02)
+    assert reported.radial_velocity_mps == pytest.approx(-1.0, abs=0.15)
+    alone = replace(_detection(1.1 * 3.0, (40, 20, 60, 100)), distance_sources_m={"network": 3.3})
+    (person,) = tracker.update([alone], 1.0, positions_m=[(0.0, 0.0, 3.3)])
+    assert person.distance_raw_m == pytest.approx(3.0, rel=0.01)  # 3.3 m x (1.05 / 1.1) x (1 / 1.05)
+    assert tracker.tracks[0].state[2] == pytest.approx(1.05 * 3.0, rel=0.03)

@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 import threading
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -166,15 +167,19 @@ def test_floor_scale_undoes_a_depth_scale_error_where_the_floor_is_seen(syntheti
     config = PerceptionConfig(intrinsics=record.intrinsics.as_tuple(), camera_height_m=record.extra["camera_height_m"],
                               camera_pitch_deg=record.extra["camera_pitch_deg"])
     exact = Perception(_ExactPredictor(depth, instances), config)(rgb, 0.0).people
-    far = Perception(_ExactPredictor(depth * 1.1, instances), config)  # a network that reads 10 % too far
     calibrated = {"network": 0.1, "ground_plane": 0.05, "height_prior": 0.2, "floor_scale": 0.05}
-    for calibration, fused in ((far.fusion, False), (FusionCalibration(calibrated), True)):
-        far.fusion = calibration  # the default calibration predates floor_scale: measured, not fused
+    # the default calibration predates floor_scale: measured, not fused; with a foot point in view the
+    # reported distance fuses the network and the foot, so the floor alone is asked for here
+    for calibration, fused in ((None, False), (FusionCalibration(calibrated), True)):
+        far = Perception(_ExactPredictor(depth * 1.1, instances),  # a network that reads 10 % too far
+                         replace(config, fuse_sources=("network", "floor_scale")))
+        far.fusion = calibration or far.fusion
         for person, truth in zip(far(rgb, 0.0).people, exact):
             network = person.distance_sources_m["network"]
             assert network == pytest.approx(1.1 * truth.distance_sources_m["network"], rel=1e-4)
             assert person.distance_sources_m["floor_scale"] == pytest.approx(network / 1.1, rel=0.002)
             assert ("floor_scale" in person.distance_sources, "network" in person.distance_sources) == (fused, not fused)
+            assert person.distance_raw_m == pytest.approx(network / 1.1 if fused else network, rel=0.002)
 
 
 def _person(x_m: float, z_m: float, box) -> Person:
@@ -248,6 +253,20 @@ def test_the_floor_scaled_distance_stands_in_for_the_networks_and_anchors_the_fu
     assert distance == 3.0 and used == ("floor_scale",)  # the feet 3 sigma off the anchor are left out
     distance, _, used = fuse_distances({"network": 4.4, "floor_scale": 4.0}, FusionCalibration({"network": 0.1}))
     assert distance == 4.4 and used == ("network",)  # no spread measured for floor_scale: not fused
+
+
+@pytest.mark.parametrize("ground_plane, used", [
+    (4.1, ("network", "ground_plane")),  # an accepted foot point: the floor is not counted twice
+    (7.0, ("floor_scale",)),  # a foot point 3 sigma off the network: the floor scale stands in
+    (None, ("floor_scale",)),  # no foot point
+])
+def test_the_reported_fusion_uses_the_floor_scale_only_without_an_accepted_foot_point(ground_plane, used):
+    from hdes.perception.geometry import FusionCalibration, fuse_distances
+
+    calibration = FusionCalibration({"network": 0.1, "ground_plane": 0.05, "floor_scale": 0.05})
+    estimates = {"network": 4.4, "floor_scale": 4.0, "ground_plane": ground_plane}
+    assert fuse_distances(estimates, calibration, floor_scale_with_foot=False)[2] == used
+    assert "network" not in fuse_distances(estimates, calibration)[2]  # the tracker's position: the floor anchors
 
 
 def test_fusion_divides_each_sources_measured_bias_out():

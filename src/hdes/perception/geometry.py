@@ -252,11 +252,15 @@ def floor_scale(depth_m: np.ndarray, person_mask: np.ndarray, floor_depth_m: np.
 
 
 def fuse_distances(estimates: dict[str, float | None], calibration: FusionCalibration = DEFAULT_FUSION,
-                   cut: bool = False) -> tuple[float, float, tuple[str, ...]]:
+                   cut: bool = False, floor_scale_with_foot: bool = True) -> tuple[float, float, tuple[str, ...]]:
     """Inverse-variance weighted distance from the available sources.
 
     estimates: source -> distance (m) or None; sources without a calibrated spread are left out.
     cut: the person's box reaches the image's bottom edge (`FusionCalibration.rel_bias_cut`).
+    floor_scale_with_foot: False fuses the network with the foot point's ground_plane alone where
+    the foot point agrees with the network, and floor_scale only where it does not or is missing
+    (both read the same floor, so fusing them counts it twice): the distance `hdes run` reports.
+    True fuses them, the steadier position its tracker matches on (docs/BENCHMARKS.md, sitting 29).
     Each source's measured bias is divided out first, and its standard deviation is
     calibration.rel_sigma[source] times the corrected estimate. The anchor is floor_scale where
     given, else the network: floor_scale is the network's measurement rescaled, so the two are
@@ -267,6 +271,11 @@ def fuse_distances(estimates: dict[str, float | None], calibration: FusionCalibr
     rel_sigma = calibration.rel_sigma
     given = {name: calibration.corrected(name, d, cut) for name, d in estimates.items()
              if d is not None and d > 0 and math.isfinite(d) and name in rel_sigma}
+    if not floor_scale_with_foot and {"ground_plane", "floor_scale"} <= given.keys():
+        with_foot = fuse_distances({name: d for name, d in estimates.items() if name != "floor_scale"},
+                                   calibration, cut)
+        if "ground_plane" in with_foot[2]:
+            return with_foot
     anchor = "floor_scale" if "floor_scale" in given else "network"
     if anchor == "floor_scale":
         given.pop("network", None)

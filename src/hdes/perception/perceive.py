@@ -107,10 +107,11 @@ class Perception:
         self._update_plane(prediction)
         floor_factor = self._floor_scale(prediction)
         fused = [self._fuse(person, prediction, floor_factor) for person in people]
-        people = [person for person, _ in fused]
+        people = [person for person, _, _ in fused]
         tracked = time.perf_counter()
         if self.tracker is not None:
-            people = self.tracker.update(people, timestamp_s, [sigma for _, sigma in fused])
+            people = self.tracker.update(people, timestamp_s, [sigma for _, sigma, _ in fused],
+                                         [position for _, _, position in fused])
             people, instances = _renumbered(people, instances)
         people = [replace(p, too_close=self._too_close(p)) for p in people]
         done = time.perf_counter()
@@ -146,8 +147,10 @@ class Perception:
         h, w = prediction.depth_m.shape
         return self.intrinsics.scaled(w / prediction.frame_hw[1], h / prediction.frame_hw[0])
 
-    def _fuse(self, person: Person, prediction: Prediction, floor_factor: float | None) -> tuple[Person, float]:
-        """The person with its distance from every source that applies, fused; and its sigma (m).
+    def _fuse(self, person: Person, prediction: Prediction, floor_factor: float | None
+              ) -> tuple[Person, float, tuple[float, float, float]]:
+        """The person with its distance from every source that applies, fused; the sigma (m) and the
+        3D position (m) of the fusion the tracker matches on (`fuse_distances`' floor_scale_with_foot).
         floor_factor: the frame's floor_scale factor, or None."""
         network = person.distance_m
         sources = {"network": network}
@@ -161,14 +164,18 @@ class Perception:
             sources["height_prior"] = (height_prior_distance(person.foot_px, y0 - 0.5, plane, self.intrinsics)
                                        if whole else None)
             sources["floor_scale"] = None if floor_factor is None else floor_factor * network
-        fused = self.config.fuse_sources
-        distance, sigma, used = fuse_distances({name: sources[name] for name in fused if name in sources}, self.fusion,
-                                               cut=cut_by_bottom_edge(person.bbox, prediction.frame_hw[0]))
-        scale = distance / network
+        given = {name: sources[name] for name in self.config.fuse_sources if name in sources}
+        cut = cut_by_bottom_edge(person.bbox, prediction.frame_hw[0])
+        tracked, sigma, _ = fuse_distances(given, self.fusion, cut=cut)
+        distance, _, used = fuse_distances(given, self.fusion, cut=cut, floor_scale_with_foot=False)
         x, y, z = person.centroid_m
-        position = (x / z * distance, y / z * distance, distance)  # the centroid's ray at the fused distance
-        return replace(person, distance_m=distance, distance_raw_m=distance, nearest_m=person.nearest_m * scale,
-                       centroid_m=position, distance_sources_m=sources, distance_sources=used), sigma
+
+        def on_ray(d: float) -> tuple[float, float, float]:  # the centroid's ray at distance d
+            return x / z * d, y / z * d, d
+
+        return (replace(person, distance_m=distance, distance_raw_m=distance,
+                        nearest_m=person.nearest_m * distance / network, centroid_m=on_ray(distance),
+                        distance_sources_m=sources, distance_sources=used), sigma, on_ray(tracked))
 
     def _too_close(self, person: Person) -> bool:
         c = self.config

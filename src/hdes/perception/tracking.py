@@ -55,6 +55,7 @@ class _Track:
         self.age = 1
         self.missed = 0
         self.scale: float | None = None  # fused / network distance of this person, learnt where geometry applied
+        self.report_ratio: float | None = None  # reported / matched distance (`PersonTracker.update`'s positions_m)
 
     def predict(self, f: np.ndarray, q: np.ndarray) -> None:
         """One step of the motion model: (6, 6) transition f and process noise q (`_motion`)."""
@@ -67,6 +68,11 @@ class _Track:
         gain = self.cov @ h.T @ np.linalg.inv(s)
         self.state = self.state + gain @ (position - h @ self.state)
         self.cov = (np.eye(6) - gain @ h) @ self.cov
+
+
+def _geometry_measured(person: Person) -> bool:
+    """The person's distance came from geometry (the floor, the feet or the height), not the network alone."""
+    return bool(set(person.distance_sources) - {"network", "track_scale"})
 
 
 def _motion(dt: float, accel: float) -> tuple[np.ndarray, np.ndarray]:
@@ -97,9 +103,13 @@ class PersonTracker:
         self._last_s: float | None = None
         self._frames = 0
 
-    def update(self, people: list[Person], timestamp_s: float, sigmas_m: list[float] | None = None) -> list[Person]:
+    def update(self, people: list[Person], timestamp_s: float, sigmas_m: list[float] | None = None,
+               positions_m: list[tuple[float, float, float]] | None = None) -> list[Person]:
         """people: this frame's detections (centroid_m at the fused distance); sigmas_m: each one's
-        distance standard deviation (m). Returns the people of confirmed tracks, with the track fields
+        distance standard deviation (m); positions_m: each one's (x, y, z) in metres to match and filter
+        on, where it differs from centroid_m (`hdes run` matches on a steadier fusion than it reports):
+        the track then reports its filtered depth and velocity times a running mean of the reported
+        distance over the matched depth. Returns the people of confirmed tracks, with the track fields
         filled, in the order given."""
         c = self.config
         people = list(people)  # matched people may come back rescaled (`_scaled`)
@@ -111,7 +121,10 @@ class PersonTracker:
             for track in self.tracks:
                 track.predict(*motion)
         sigmas = sigmas_m if sigmas_m is not None else [0.1 * p.distance_m for p in people]
-        positions = np.array([p.centroid_m for p in people], np.float64).reshape(-1, 3)
+        positions = np.array([p.centroid_m for p in people] if positions_m is None else positions_m,
+                             np.float64).reshape(-1, 3)
+        ratios = [None if positions_m is None else p.distance_raw_m / max(pos[2], 1e-6)
+                  for p, pos in zip(people, positions)]
         noises = [self._noise(pos, sigma) for pos, sigma in zip(positions, sigmas)]
         strong = [d for d, p in enumerate(people) if p.score >= c.new_track_score]
         weak = [d for d, p in enumerate(people) if p.score < c.new_track_score]
@@ -121,8 +134,8 @@ class PersonTracker:
         track_of: dict[int, _Track] = {}
         for t, d in matches:
             track = self.tracks[t]
-            people[d] = self._scaled(people[d], track)
-            track.correct(np.asarray(people[d].centroid_m, np.float64), noises[d])
+            people[d], positions[d] = self._scaled(people[d], positions[d], track)
+            track.correct(positions[d], noises[d])
             track.box, track.seen_s, track.missed = np.asarray(people[d].bbox, np.float64), timestamp_s, 0
             track.age += 1
             track_of[d] = track
@@ -139,26 +152,28 @@ class PersonTracker:
                 self.tracks.append(track)
                 track_of[d] = track
         starting = self._frames <= c.min_hits
-        return [self._report(person, track_of[d]) for d, person in enumerate(people)
+        return [self._report(person, track_of[d], ratios[d]) for d, person in enumerate(people)
                 if d in track_of and (track_of[d].age >= c.min_hits or starting)]
 
-    def _scaled(self, person: Person, track: _Track) -> Person:
+    def _scaled(self, person: Person, position: np.ndarray, track: _Track) -> tuple[Person, np.ndarray]:
         """Learns the track's distance ratio from a person measured with geometry, or applies it to a
-        person the network alone measured (its distance and centroid rescaled)."""
+        person the network alone measured (its distance and centroid rescaled, times the track's
+        report_ratio, and its matched position)."""
         gain, network = self.config.scale_gain, person.distance_sources_m.get("network")
         if not gain or not network:
-            return person
-        if person.distance_sources != ("network",):  # geometry measured it (the floor, the feet or the height)
-            ratio = person.distance_raw_m / network
+            return person, position
+        if _geometry_measured(person):
+            ratio = position[2] / network
             track.scale = ratio if track.scale is None else (1 - gain) * track.scale + gain * ratio
-            return person
+            return person, position
         if track.scale is None:
-            return person
-        factor = track.scale * network / person.distance_raw_m
+            return person, position
+        matched = track.scale * network / position[2]
+        factor = track.scale * (track.report_ratio or 1.0) * network / person.distance_raw_m
         return replace(person, distance_m=person.distance_m * factor, distance_raw_m=person.distance_raw_m * factor,
                        nearest_m=person.nearest_m * factor, centroid_m=tuple(v * factor for v in person.centroid_m),
                        distance_sources_m={**person.distance_sources_m, "track_scale": track.scale * network},
-                       distance_sources=(*person.distance_sources, "track_scale"))
+                       distance_sources=(*person.distance_sources, "track_scale")), position * matched
 
     def _noise(self, position: np.ndarray, sigma_m: float) -> np.ndarray:
         """Variances (m^2) of a measured position: the depth error scales x and y with z."""
@@ -184,9 +199,13 @@ class PersonTracker:
         rows, cols = linear_sum_assignment(cost)
         return [(tracks[r], detections[k]) for r, k in zip(rows, cols) if allowed[r, k]]
 
-    def _report(self, person: Person, track: _Track) -> Person:
-        """The person with its track's smoothed distance (the filtered depth), velocity and age."""
-        z, vz = float(track.state[2]), float(track.state[5])
+    def _report(self, person: Person, track: _Track, ratio: float | None) -> Person:
+        """The person with its track's smoothed distance (the filtered depth), velocity and age. ratio:
+        this frame's reported / matched distance (None: they are one), learnt where geometry measured it."""
+        if ratio is not None and _geometry_measured(person):
+            gain, last = self.config.scale_gain, track.report_ratio
+            track.report_ratio = ratio if last is None or not gain else (1 - gain) * last + gain * ratio
+        z, vz = (float(v) * (track.report_ratio or 1.0) for v in track.state[[2, 5]])
         tracked = track.age > 1
         settled = track.age >= self.config.velocity_after_frames
         velocity = vz if settled else None
