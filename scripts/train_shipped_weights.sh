@@ -96,21 +96,25 @@
 # (sitting 28: pooled +0.16 points); reproduced by this script at commit 34d1814.
 # Stage 29 (defined in sitting 28 before it trained) was stage 26 (its sets, start and recipe:
 # stage 23's sets from stage 18) with the zoom-in on half the samples instead of 30 %; not shipped
-# (sitting 28: pooled +0.23 points); reproduced by this script with --zoom-in 0.5 and --seed 0.
+# (sitting 28: pooled +0.23 points); reproduced by this script at ffc2460 with --zoom-in 0.5 and --seed 0.
 # Stage 30 (defined in sitting 28 before it trained) was stage 26 exactly with another seed (--seed 1):
 # two runs of one recipe differ as much as any two stages (sitting 28: pooled +0.25 points); not
-# shipped; reproduced by this script with --seed 1.
-# Stage 31 (this script, defined in sitting 29 before it trained) is stage 26 exactly with a third
-# seed (--seed 2); the candidate is the weight average of stages 26, 30 and 31, judged with
-#   python scripts/average_weights.py runs/stage26_fp32.safetensors runs/stage30_fp32.safetensors \
-#     runs/v31-hdesnet/last.pt
-# and, alone, bash scripts/check_stage.sh runs/v31-hdesnet stage31 last (reported), then commit.
+# shipped; reproduced by this script at ffc2460 with --seed 1.
+# Stage 31 (defined in sitting 29 before it trained) was stage 26 exactly with a third seed (--seed 2);
+# not shipped, nor were the weight averages of stages 26 + 30 and 26 + 30 + 31 (sitting 29);
+# reproduced by this script at ffc2460.
+# Stage 32 (this script, defined in sitting 29 before it trained) is stage 26's recipe and start on
+# stage 23's sets plus 2000 robot-camera scenes with WHO-calibrated people (v24-robot-scenes-who,
+# seed 324): 26 500 frames, seed 0. Stage 33 is the same with --seed 1 (RUN=runs/v33-hdesnet); the
+# recipe is judged by the weight average of both against the shipped weights:
+#   python scripts/average_weights.py runs/v32-hdesnet/last.pt runs/v33-hdesnet/last.pt
+# and each alone (reported) with bash scripts/check_stage.sh runs/v32-hdesnet stage32 last.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage31
-RUN=${RUN:-$RUNS/v31-hdesnet}
+STAGE=stage32
+RUN=${RUN:-$RUNS/v32-hdesnet}
 # where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
 INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
@@ -130,5 +134,5 @@ else
     --resize 120x160 --frame-cache --frame-cache-size 240x320 --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 --zoom-in 0.3 --zoom-in-min-ratio 0.5 \
-    --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --keep-validated --seed 2
+    --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --keep-validated --seed ${SEED:-0}
 fi
