@@ -7,7 +7,8 @@
 - src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt (or
   RUN/last.pt with --candidate last, or a weights file such as the step scripts/choose_step.py
   chose), only if it passes the selection rule against the committed weights. Both are scored on the same frames with `hdes eval`'s code, so each person is scored
-  twice, and a bootstrap over the people (pairs kept together) gives a 95 % interval of the
+  twice (for weights of another input size: over the frames where both list as many people, at
+  most 1 % of them left out), and a bootstrap over the people (pairs kept together) gives a 95 % interval of the
   difference of the median person distance errors (`hdes.metrics.paired_median_difference`), whole
   scenes resampled (since sitting 14: the EPFL-like frames hold 1-5 people each, who are not
   independent samples). The candidate ships if
@@ -32,6 +33,7 @@ import argparse
 import hashlib
 import json
 import tempfile
+from collections import Counter
 from pathlib import Path
 
 import torch
@@ -55,6 +57,9 @@ SELECTION = {"cad60": SynthConfig(preset="cad60", frames=1600, seed=8103, sequen
 REPORTED_SELECTION = [Path(f"runs/selection1600-{name}-{synth.seed}") for name, synth in SELECTION.items()] + [
     Path(f"runs/selection1600-{name}-scenes") for name in SELECTION]
 IOU_DROP_ALLOWED = 0.01  # People IoU, as a fraction
+#: the share of a set's people that may go unpaired: frames where weights of another input size list
+#: another number of people (sitting 30: 6 of 4708)
+UNPAIRED_ALLOWED = 0.01
 
 
 def score(weights: Path, data: Path, split: str) -> dict:
@@ -79,10 +84,27 @@ def paired_line(label: str, new: list[float], old: list[float], scenes: list[str
     return low, high
 
 
-def person_scenes(data: Path, results: dict) -> list[str]:
-    """The scene (DATA's sequence) of each person `results` scored, in its order."""
+def person_scenes(data: Path, frames: list[str]) -> list[str]:
+    """The scene (DATA's sequence) of each frame in `frames`, in its order."""
     sequence = {record.frame: f"{data}/{record.sequence}" for record in read_index(data)}
-    return [sequence[frame] for frame in results["person_frame_each"]]
+    return [sequence[frame] for frame in frames]
+
+
+def paired_people(new: dict, old: dict) -> tuple[list[float], list[float], list[str], int]:
+    """The people two scorings of one set both list: each one's relative distance error in `new` and
+    `old` and its frame, over the frames where both list as many people, and how many people the
+    other frames held (the larger count of the two). Weights of another input size score the labels
+    at their own size, where the smallest people can vanish; weights of one size drop nobody."""
+    counts = {name: Counter(results["person_frame_each"]) for name, results in (("new", new), ("old", old))}
+    kept = {frame for frame, count in counts["new"].items() if counts["old"].get(frame) == count}
+    pairs = {name: [(error, frame) for error, frame in zip(results["person_distance_rel_each"],
+                                                           results["person_frame_each"]) if frame in kept]
+             for name, results in (("new", new), ("old", old))}
+    if [frame for _, frame in pairs["new"]] != [frame for _, frame in pairs["old"]]:
+        raise ValueError("the two scorings list the frames in different orders")
+    dropped = max(len(new["person_frame_each"]), len(old["person_frame_each"])) - len(pairs["new"])
+    return ([error for error, _ in pairs["new"]], [error for error, _ in pairs["old"]],
+            [frame for _, frame in pairs["new"]], dropped)
 
 
 def scene_set_folder(kind: str, name: str, synth: SynthConfig) -> Path:
@@ -114,14 +136,18 @@ def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[s
         for name, results in (("committed", old), ("candidate", new)):
             print(f"{name}: person distance error {results['person_distance_rel']:.4f}, "
                   f"People IoU {results['people_iou']:.4f}, RMSE {results['rmse']:.4f} m on {label}")
-        scenes = person_scenes(data, new)
-        if scenes != person_scenes(data, old):
-            raise SystemExit(f"{label}: the two scorings list different people; delete {SCORES} and rerun")
-        low, _ = paired_line(label, new["person_distance_rel_each"], old["person_distance_rel_each"], scenes)
+        new_each, old_each, frames, dropped = paired_people(new, old)
+        if dropped > UNPAIRED_ALLOWED * (len(new_each) + dropped):
+            raise SystemExit(f"{label}: the two scorings list different people in frames holding {dropped}; "
+                             f"delete {SCORES} and rerun")
+        if dropped:
+            print(f"{dropped} people left out on {label}: their frames list another number of people in the other scoring")
+        scenes = person_scenes(data, frames)
+        low, _ = paired_line(label, new_each, old_each, scenes)
         if not decides:
             continue
-        pooled["candidate"].extend(new["person_distance_rel_each"])
-        pooled["committed"].extend(old["person_distance_rel_each"])
+        pooled["candidate"].extend(new_each)
+        pooled["committed"].extend(old_each)
         pooled["scenes"].extend(scenes)
         if low > 0:
             reasons.append(f"its person distance error is worse on {label} (interval wholly above 0)")

@@ -103,23 +103,27 @@
 # Stage 31 (defined in sitting 29 before it trained) was stage 26 exactly with a third seed (--seed 2);
 # not shipped, nor were the weight averages of stages 26 + 30 and 26 + 30 + 31 (sitting 29);
 # reproduced by this script at ffc2460.
-# Stage 32 (this script, defined in sitting 29 before it trained) is stage 26's recipe and start on
-# stage 23's sets plus 2000 robot-camera scenes with WHO-calibrated people (v24-robot-scenes-who,
-# seed 324): 26 500 frames, seed 0. Stage 33 is the same with --seed 1 (RUN=runs/v33-hdesnet); the
-# recipe is judged by the weight average of both against the shipped weights:
-#   python scripts/average_weights.py runs/v32-hdesnet/last.pt runs/v33-hdesnet/last.pt
-# and each alone (reported) with bash scripts/check_stage.sh runs/v32-hdesnet stage32 last.
+# Stage 32 (defined in sitting 29 before it trained) was stage 26's recipe and start on stage 23's
+# sets plus 2000 robot-camera scenes with WHO-calibrated people (v24-robot-scenes-who, seed 324):
+# 26 500 frames, seed 0; stage 33 the same with --seed 1. Neither they nor their weight average
+# shipped (sitting 30); reproduced by this script at 34e506a.
+# Stage 34 (this script, defined in sitting 31 before it trained) is stage 26's recipe and sets at
+# twice the input size, 240x320 (--resize 240x320; the frame caches stay 240x320, so zoom-in crops
+# are enlarged), continuing the shipped stage 26 (its fp32, committed in 2588fa2), 1 epoch, seed 0.
+# Stage 35 is the same with SEED=1 RUN=runs/v35-hdesnet. The recipe is judged by the weight average
+# of both against the shipped weights:
+#   python scripts/average_weights.py runs/v34-hdesnet/last.pt runs/v35-hdesnet/last.pt
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage32
-RUN=${RUN:-$RUNS/v32-hdesnet}
-# where the stage starts: stage 18's fp32 weights, committed in 25cf245 (checkpoints/ holds the latest stage's)
-INIT=${INIT:-$RUNS/stage18_fp32.safetensors}
+STAGE=stage34
+RUN=${RUN:-$RUNS/v34-hdesnet}
+# where the stage starts: stage 26's fp32 weights, committed in 2588fa2 (checkpoints/ holds the latest stage's)
+INIT=${INIT:-$RUNS/stage26_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
   mkdir -p "$(dirname "$INIT")"
-  git show 25cf245:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
+  git show 2588fa2:checkpoints/hdesnet_latest_fp32.safetensors > "$INIT.tmp" && mv "$INIT.tmp" "$INIT"
 fi
 
 HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh $STAGE   # deterministic from the seeds; only missing frames render
@@ -131,7 +135,7 @@ if [ -f $RUN/last.pt ]; then
 else
   $HDES train --model hdesnet --model-option refine=true --data $VALIDATION --mix-data $MIX \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
-    --resize 120x160 --frame-cache --frame-cache-size 240x320 --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
+    --resize 240x320 --frame-cache --frame-cache-size 240x320 --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 --zoom-in 0.3 --zoom-in-min-ratio 0.5 \
     --workers 2 --ckpt-every-steps 50 --val-every-steps 250 --val-metric person_distance_rel --keep-validated --seed ${SEED:-0}

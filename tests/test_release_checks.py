@@ -1,4 +1,4 @@
-"""The release checks of the scripts that judge a stage: tracking_check, speed_path_check, average_weights, choose_step."""
+"""The release checks of the scripts that judge a stage: tracking_check, speed_path_check, average_weights, choose_step, publish_weights."""
 
 import json
 import subprocess
@@ -82,3 +82,22 @@ def test_the_kept_steps_are_taken_in_the_order_of_their_step(tmp_path):
         "step250.safetensors", "step1000.safetensors", "step1687.safetensors"]
     with pytest.raises(SystemExit, match="--keep-validated"):
         choose_step.step_files(tmp_path / "elsewhere")
+
+
+def _scored(*people: tuple[float, str]) -> dict:
+    return {"person_distance_rel_each": [error for error, _ in people], "person_frame_each": [frame for _, frame in people]}
+
+
+@pytest.mark.parametrize("new, old, paired, dropped", [
+    # the same input size: every person pairs with itself
+    (_scored((0.1, "a"), (0.2, "a"), (0.3, "b")), _scored((0.4, "a"), (0.5, "a"), (0.6, "b")),
+     ([0.1, 0.2, 0.3], [0.4, 0.5, 0.6], ["a", "a", "b"]), 0),
+    # a larger input lists a small person the other lost in frame a: frame a's people are left out
+    (_scored((0.1, "a"), (0.2, "a"), (0.3, "b")), _scored((0.4, "a"), (0.6, "b")), ([0.3], [0.6], ["b"]), 2),
+    # a frame only one scoring lists
+    (_scored((0.1, "a"), (0.3, "b")), _scored((0.6, "b")), ([0.3], [0.6], ["b"]), 1),
+])
+def test_judge_pairs_the_people_both_scorings_list(new, old, paired, dropped):
+    publish_weights = load_script("scripts/publish_weights.py")
+    *lists, left_out = publish_weights.paired_people(new, old)
+    assert tuple(lists) == paired and left_out == dropped
