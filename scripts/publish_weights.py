@@ -58,7 +58,7 @@ REPORTED_SELECTION = [Path(f"runs/selection1600-{name}-{synth.seed}") for name, 
     Path(f"runs/selection1600-{name}-scenes") for name in SELECTION]
 IOU_DROP_ALLOWED = 0.01  # People IoU, as a fraction
 #: the share of a set's people that may go unpaired: frames where weights of another input size list
-#: another number of people (sitting 30: 6 of 4708)
+#: another number of people (sitting 31, 240x320 against 120x160: 24 of 4708 EPFL-like people)
 UNPAIRED_ALLOWED = 0.01
 
 
