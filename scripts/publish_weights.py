@@ -95,16 +95,19 @@ def paired_people(new: dict, old: dict) -> tuple[list[float], list[float], list[
     `old` and its frame, over the frames where both list as many people, and how many people the
     other frames held (the larger count of the two). Weights of another input size score the labels
     at their own size, where the smallest people can vanish; weights of one size drop nobody."""
-    counts = {name: Counter(results["person_frame_each"]) for name, results in (("new", new), ("old", old))}
-    kept = {frame for frame, count in counts["new"].items() if counts["old"].get(frame) == count}
-    pairs = {name: [(error, frame) for error, frame in zip(results["person_distance_rel_each"],
-                                                           results["person_frame_each"]) if frame in kept]
-             for name, results in (("new", new), ("old", old))}
-    if [frame for _, frame in pairs["new"]] != [frame for _, frame in pairs["old"]]:
+    listed = Counter(old["person_frame_each"])
+    kept = {frame for frame, count in Counter(new["person_frame_each"]).items() if listed[frame] == count}
+
+    def kept_people(results: dict) -> list[tuple[float, str]]:
+        return [(error, frame) for error, frame in zip(results["person_distance_rel_each"], results["person_frame_each"])
+                if frame in kept]
+
+    new_people, old_people = kept_people(new), kept_people(old)
+    frames = [frame for _, frame in new_people]
+    if frames != [frame for _, frame in old_people]:
         raise ValueError("the two scorings list the frames in different orders")
-    dropped = max(len(new["person_frame_each"]), len(old["person_frame_each"])) - len(pairs["new"])
-    return ([error for error, _ in pairs["new"]], [error for error, _ in pairs["old"]],
-            [frame for _, frame in pairs["new"]], dropped)
+    dropped = max(len(new["person_frame_each"]), len(old["person_frame_each"])) - len(frames)
+    return [error for error, _ in new_people], [error for error, _ in old_people], frames, dropped
 
 
 def scene_set_folder(kind: str, name: str, synth: SynthConfig) -> Path:
