@@ -130,8 +130,15 @@ HDES=$HDES RUNS=$RUNS bash scripts/render_training_data.sh $STAGE   # determinis
 VALIDATION=$RUNS/data/v22-cad60-near-who   # its test split validates since stage 22 (v15-cad60-near's did for stages 15-21)
 MIX=$(RUNS=$RUNS bash scripts/render_training_data.sh --list $STAGE | grep -vx "$VALIDATION")
 
+# On a machine without RUN, the stage continues at the step of the committed fp32 weights when they
+# are this run's (publish_weights.py writes them from RUN/last.pt), with the optimiser's moments new.
+LATEST=checkpoints/hdesnet_latest_fp32.safetensors
+LATEST_RUN=$("$(dirname "$HDES")/python" -c "import sys; from hdes.engine.checkpoint import load_checkpoint, progress_of
+c = load_checkpoint(sys.argv[1]); print(c['config']['out'] if progress_of(c) else '')" $LATEST)
 if [ -f $RUN/last.pt ]; then
   $HDES train --resume $RUN
+elif [ "$LATEST_RUN" = "$RUN" ]; then
+  $HDES train --resume $LATEST
 else
   $HDES train --model hdesnet --model-option refine=true --data $VALIDATION --mix-data $MIX \
     --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \

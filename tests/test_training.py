@@ -217,6 +217,43 @@ def test_a_stage_starts_from_the_committed_fp32_weights(synth_set, tmp_path):
     assert len(losses(tmp_path / "cli")) == 2
 
 
+def test_a_run_continues_from_its_fp32_weights_on_a_machine_without_its_folder(synth_set, tmp_path, capsys):
+    """What a fresh machine does with the committed fp32 weights of a stage that had not finished."""
+    from hdes.engine.checkpoint import save_weights
+    from hdes.engine.logger import read_log
+
+    recipe = resolve_recipe("quick", epochs=2, batch_size=4, lr=3e-3)
+    train(config(synth_set, tmp_path / "reference", recipe=recipe), progress=False, stop_after_steps=7)
+    run = tmp_path / "run"
+    train(config(synth_set, run, recipe=recipe), progress=False, stop_after_steps=4)
+    last = torch.load(run / "last.pt", weights_only=True)
+    fp32, fp16 = tmp_path / "latest_fp32.safetensors", tmp_path / "shipped_fp16.safetensors"
+    save_weights(fp32, last, dtype=torch.float32)
+    save_weights(fp16, last)
+    assert main(["train", "--resume", str(fp32)]) == 2  # the run's folder is still there
+    assert f"{run}: holds a run already; continue it with --resume {run}" in capsys.readouterr().err
+    shutil.rmtree(run)
+    assert main(["train", "--resume", str(fp16)]) == 2
+    assert "reduced-precision weights cannot continue a run" in capsys.readouterr().err
+    assert main(["train", "--resume", str(fp32), "--max-steps", "7"]) == 0
+    continued = torch.load(run / "last.pt", weights_only=True)
+    assert continued["global_step"] == 7 and (continued["epoch"], continued["step_in_epoch"]) == (1, 2)
+    rows = [r for r in read_log(run / "log.csv") if r["kind"] == "train"]
+    reference = {r["step"]: r["lr"] for r in read_log(tmp_path / "reference" / "log.csv") if r["kind"] == "train"}
+    assert [r["step"] for r in rows] == ["5", "6", "7"]
+    assert [r["lr"] for r in rows] == [reference[step] for step in ("5", "6", "7")]  # the schedule went on
+
+
+def test_weights_without_progress_cannot_continue_a_run(tmp_path, capsys):
+    from hdes.engine.checkpoint import save_weights
+
+    weights = tmp_path / "init_only.safetensors"
+    save_weights(weights, {"model": {"w": torch.zeros(2)}, "config": config(tmp_path, tmp_path / "run").to_dict()},
+                 dtype=torch.float32)
+    assert main(["train", "--resume", str(weights)]) == 2
+    assert f"{weights}: holds no training progress" in capsys.readouterr().err and not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize("schedule", ["step", "cosine", "onecycle"])
 def test_schedules_start_and_end_where_they_should(schedule):
     from hdes.engine.trainer import lr_factor

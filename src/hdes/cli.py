@@ -166,9 +166,11 @@ def _add_config_flags(parser: argparse.ArgumentParser, cls, *, overrides: bool =
 
 def _train(args: argparse.Namespace) -> int:
     from .engine.config import Recipe, TrainConfig, resolve_recipe
-    from .engine.trainer import resume_config, train
+    from .engine.trainer import rebuild_run, resume_config, train
 
     if args.resume:
+        if args.resume.is_file():  # a run's fp32 weights: its folder is rebuilt first (and named on Ctrl-C)
+            args.resume = rebuild_run(args.resume, args.out)
         config = resume_config(args.resume, epochs=args.epochs)
     else:
         if not args.data or not args.out:
@@ -496,7 +498,8 @@ def _add_train_commands(commands) -> None:
         "train", help="train a model with the paper's recipes",
         description="Train a model on an hdes dataset. Checkpoints (RUN/last.pt every --ckpt-every-steps "
                     "and every epoch, RUN/best.pt by --val-metric) are written atomically; --resume RUN "
-                    "continues a killed run exactly where it stopped. Under torchrun it trains with DDP.",
+                    "continues a killed run exactly where it stopped, and --resume WEIGHTS continues it at the "
+                    "step of its fp32 weights on a machine without RUN. Under torchrun it trains with DDP.",
         epilog="recipes: " + "; ".join(f"{k}: {r.optimizer} lr {r.lr:g}, wd {r.weight_decay:g}, {r.schedule} "
                                        f"schedule, {r.epochs} epochs, batch {r.batch_size}"
                                        for k, r in RECIPES.items()))
@@ -505,7 +508,10 @@ def _add_train_commands(commands) -> None:
     tr.add_argument("--data", type=Path, help=help_of["data"])
     tr.add_argument("--mix-data", type=Path, nargs="+", default=[], metavar="DIR", help=help_of["mix_data"])
     tr.add_argument("--out", type=Path, help=help_of["out"])
-    tr.add_argument("--resume", type=Path, metavar="RUN", help="continue the run in RUN (its saved config is used)")
+    tr.add_argument("--resume", type=Path, metavar="RUN|WEIGHTS",
+                    help="continue the run in RUN (its saved config is used), or the run that the fp32 weights "
+                         "WEIGHTS (scripts/publish_weights.py) were written from, at their step, with the "
+                         "optimiser's moments started again, in --out or the run's own folder")
     tr.add_argument("--init", type=Path, metavar="CKPT", help="start from a checkpoint's weights")
     tr.add_argument("--recipe", default="quick", choices=list(RECIPES), help="default: %(default)s")
     _add_config_flags(tr, Recipe, overrides=True)

@@ -17,6 +17,9 @@ from ..models import build
 from ..models.registry import options as registry_options
 
 CHECKPOINT_FORMAT = "hdes-checkpoint/1"
+#: what weights files keep of a run's last.pt besides the weights, so that the run can continue
+#: on a machine that lacks its folder (`hdes.engine.trainer.rebuild_run`)
+PROGRESS_KEYS = ("epoch", "step_in_epoch", "global_step", "best", "scheduler")
 
 
 class CheckpointError(ValueError):
@@ -33,7 +36,7 @@ def save_checkpoint(path: Path, payload: dict) -> None:
 
 def save_weights(path: Path, checkpoint: dict, dtype: torch.dtype | None = torch.float16) -> None:
     """Weights only, as safetensors (fp16 by default; dtype None keeps each tensor's), with the run's
-    config and results (and the fusion calibration, when the checkpoint has one) as metadata."""
+    config and results as metadata, and its progress and fusion calibration where the checkpoint has them."""
     import json
 
     from safetensors.torch import save_file
@@ -44,8 +47,17 @@ def save_weights(path: Path, checkpoint: dict, dtype: torch.dtype | None = torch
                 "results": json.dumps(checkpoint.get("results", {}))}
     if checkpoint.get("fusion") is not None:
         metadata["fusion"] = json.dumps(checkpoint["fusion"])
+    if progress_of(checkpoint) is not None:
+        metadata["progress"] = json.dumps(progress_of(checkpoint))
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp), metadata=metadata)
+
+
+def progress_of(checkpoint: dict) -> dict | None:
+    """A run's progress (PROGRESS_KEYS) from its last.pt, or as a weights file keeps it; None if neither holds it."""
+    if all(key in checkpoint for key in PROGRESS_KEYS):
+        return {key: checkpoint[key] for key in PROGRESS_KEYS}
+    return checkpoint.get("progress")
 
 
 def write_fusion_calibration(path: Path, fusion: dict) -> None:
@@ -76,18 +88,19 @@ def _load_safetensors(path: Path, keep_dtype: bool = False) -> dict:
         state = {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
     return {"format": CHECKPOINT_FORMAT, "model": state, "config": json.loads(metadata["config"]),
             "results": json.loads(metadata.get("results", "{}")),
-            "fusion": json.loads(metadata["fusion"]) if "fusion" in metadata else None}
+            "fusion": json.loads(metadata["fusion"]) if "fusion" in metadata else None,
+            "progress": json.loads(metadata["progress"]) if "progress" in metadata else None}
 
 
-def load_checkpoint(path: Path) -> dict:
-    """An hdes checkpoint (.pt), weights file (.safetensors) or run folder (its best.pt)."""
+def load_checkpoint(path: Path, keep_dtype: bool = False) -> dict:
+    """An hdes checkpoint (.pt), weights file (.safetensors; in fp32 unless `keep_dtype`) or run folder (its best.pt)."""
     path = Path(path)
     if path.is_dir():
         path = path / "best.pt"
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint")
     if path.suffix == ".safetensors":
-        return {**_load_safetensors(path), "path": str(path)}
+        return {**_load_safetensors(path, keep_dtype), "path": str(path)}
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch raises many types for a damaged file

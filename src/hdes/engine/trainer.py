@@ -25,7 +25,7 @@ from ..data.dataset import RGBDPersonDataset
 from ..data.transforms import Transform, TransformConfig
 from ..losses import LossConfig, total_loss
 from ..models import build
-from .checkpoint import (CheckpointError, load_checkpoint, load_weights, restore_rng, rng_state,
+from .checkpoint import (CheckpointError, load_checkpoint, load_weights, progress_of, restore_rng, rng_state,
                          save_checkpoint, save_weights)
 from .config import VAL_METRICS, TrainConfig
 from .data import AugmentedDataset, EpochSampler
@@ -137,6 +137,36 @@ def resume_config(run: Path, epochs: int | None = None) -> TrainConfig:
     checkpoint = load_checkpoint(Path(run) / "last.pt")
     config = TrainConfig.from_dict(checkpoint["config"])
     return replace(config, out=str(run), recipe=replace(config.recipe, epochs=epochs or config.recipe.epochs))
+
+
+def rebuild_run(weights: Path, out: Path | None = None) -> Path:
+    """Write RUN/last.pt from the fp32 weights that scripts/publish_weights.py wrote from a run's
+    last.pt, so that `train(config, resume=True)` continues the run at the step they were written on a
+    machine without its folder: the weights, schedule and data order as they were, the optimiser's
+    moments started again. RUN, returned, is `out` or the folder the run was trained in."""
+    checkpoint = load_checkpoint(weights, keep_dtype=True)
+    progress = progress_of(checkpoint)
+    if progress is None:
+        raise CheckpointError(f"{weights}: holds no training progress (weights written before it was kept, or "
+                              f"not from a run's last.pt); start a new run from them with --init {weights}")
+    if any(v.dtype != torch.float32 for v in checkpoint["model"].values() if v.is_floating_point()):
+        raise CheckpointError(f"{weights}: reduced-precision weights cannot continue a run; use the run's fp32 "
+                              f"weights (checkpoints/hdesnet_latest_fp32.safetensors)")
+    config = TrainConfig.from_dict(checkpoint["config"])
+    config = replace(config, out=str(out or config.out))
+    _check_out(config, resume=False)
+    torch.manual_seed(config.seed + progress["global_step"])
+    model = build(config.model, **config.model_options)
+    load_weights(model, checkpoint, config.model, config.model_options)
+    optimizer = _optimizer(model, config)
+    for group, base, lr in zip(optimizer.param_groups, progress["scheduler"]["base_lrs"],
+                               progress["scheduler"]["_last_lr"]):
+        group.update(initial_lr=base, lr=lr)
+    Path(config.out).mkdir(parents=True, exist_ok=True)
+    save_checkpoint(Path(config.out) / "last.pt", {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+                                                   "config": config.to_dict(), "results": checkpoint["results"],
+                                                   "rng": rng_state(), **progress})
+    return Path(config.out)
 
 
 def _check_out(config: TrainConfig, resume: bool) -> dict | None:
