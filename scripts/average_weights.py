@@ -24,7 +24,8 @@ from publish_weights import judge
 
 
 def average(checkpoints: list[dict]) -> dict:
-    """The uniform mean of the checkpoints' floating-point tensors, the rest and the metadata from the last."""
+    """The uniform mean of the checkpoints' floating-point tensors, the rest and the config from the
+    last; no run's results, progress or fusion calibration (the average was never trained or calibrated)."""
     last = checkpoints[-1]
     for checkpoint in checkpoints[:-1]:
         if checkpoint["model"].keys() != last["model"].keys() or any(
@@ -33,7 +34,7 @@ def average(checkpoints: list[dict]) -> dict:
                                   f"average only weights of one architecture")
     model = {k: torch.stack([c["model"][k].float() for c in checkpoints]).mean(0) if v.is_floating_point() else v
              for k, v in last["model"].items()}
-    return {**last, "model": model, "results": {}, "fusion": None}
+    return {"model": model, "config": last["config"], "results": {}}
 
 
 def main() -> None:

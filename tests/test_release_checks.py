@@ -57,12 +57,15 @@ def _weights(path: Path, **tensors) -> Path:
 
 def test_averaged_weights_are_the_mean_of_the_floats(tmp_path):
     import torch
-    from hdes.engine.checkpoint import CheckpointError, load_checkpoint
+    from hdes.engine.checkpoint import CheckpointError, load_checkpoint, progress_of
     average_weights = load_script("scripts/average_weights.py")
     a = _weights(tmp_path / "a.safetensors", w=torch.tensor([1.0, 2.0]), steps=torch.tensor(3))
     b = _weights(tmp_path / "b.safetensors", w=torch.tensor([3.0, 6.0]), steps=torch.tensor(5))
-    averaged = average_weights.average([load_checkpoint(a), load_checkpoint(b)])
+    last_step = {**load_checkpoint(b), "epoch": 1, "step_in_epoch": 0, "global_step": 9, "best": 0.1,
+                 "scheduler": {}}  # as a run's last.pt holds them
+    averaged = average_weights.average([load_checkpoint(a), last_step])
     assert torch.equal(averaged["model"]["w"], torch.tensor([2.0, 4.0])) and averaged["model"]["steps"].item() == 5
+    assert progress_of(averaged) is None  # an average continues no run
     other = _weights(tmp_path / "other.safetensors", w=torch.zeros(3), steps=torch.tensor(5))
     with pytest.raises(CheckpointError, match="other.safetensors"):
         average_weights.average([load_checkpoint(other), load_checkpoint(a)])
