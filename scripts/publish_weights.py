@@ -3,8 +3,10 @@
     python scripts/publish_weights.py runs/v11-hdesnet [--candidate best|last|WEIGHTS]
 
 - checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always (overwritten in
-  place): a fresh machine continues with `hdes train --init` from it.
-- src/hdes/weights/hdesnet_cad60.safetensors (the shipped fp16 weights): RUN/best.pt (or
+  place), with the run's progress: a fresh machine continues the run with `hdes train --resume` from
+  it, or starts the next stage with `--init`.
+- src/hdes/weights/hdesnet_cad60.safetensors (the default shipped fp16 weights; --ship-to another
+  shipped file, judged against the same default): RUN/best.pt (or
   RUN/last.pt with --candidate last, or a weights file such as the step scripts/choose_step.py
   chose), only if it passes the selection rule against the committed weights. Both are scored on the same frames with `hdes eval`'s code, so each person is scored
   twice (for weights of another input size: over the frames where both list as many people, at
@@ -62,11 +64,19 @@ IOU_DROP_ALLOWED = 0.01  # People IoU, as a fraction
 UNPAIRED_ALLOWED = 0.01
 
 
+def weights_digest(weights: Path) -> bytes:
+    """The bytes that decide a weights file's scores: its tensors by name and its config. Not the file's
+    own bytes: safetensors writes the metadata in another order each time."""
+    checkpoint = load_checkpoint(weights, keep_dtype=True)
+    return b"".join(name.encode() + tensor.numpy().tobytes() for name, tensor in sorted(checkpoint["model"].items())
+                    ) + json.dumps(checkpoint["config"], sort_keys=True).encode()
+
+
 def score(weights: Path, data: Path, split: str) -> dict:
     """`hdes eval`'s results of `weights` on DATA's `split`, kept in runs/scores/ under the hashes of the
-    weights file and the index: a rerun, or the next stage against the same committed weights, reuses them."""
-    key = hashlib.sha1(Path(weights).read_bytes() + (Path(data) / "index.jsonl").read_bytes() + split.encode()
-                       + b"with each person's frame")  # scores cached before sitting 14 lack it
+    weights and the index: a rerun, or the next stage against the same committed weights, reuses them."""
+    key = hashlib.sha1(weights_digest(weights) + (Path(data) / "index.jsonl").read_bytes() + split.encode()
+                       + b"with each person's frame, weights by their tensors")  # older keys hashed the file
     out = SCORES / f"{key.hexdigest()}.json"
     if not out.is_file():
         run_evaluation(weights, data, split=split, json_out=out, per_person=True)
@@ -167,6 +177,9 @@ def main() -> None:
     parser.add_argument("run", type=Path)
     parser.add_argument("--candidate", default="best",
                         help="best (RUN/best.pt), last (RUN/last.pt) or a weights file, e.g. RUN/steps/step1000.safetensors")
+    parser.add_argument("--ship-to", type=Path, default=default_model_path(),
+                        help="where a candidate that passes is written (default: the default shipped weights; "
+                             "another file of hdes.deploy.predictor.SHIPPED_WEIGHTS ships it beside them)")
     args = parser.parse_args()
     save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
     print(f"wrote {LATEST}")
@@ -180,8 +193,8 @@ def main() -> None:
     if reasons:
         print("the committed weights stay: " + "; ".join(reasons))
     else:
-        save_weights(default_model_path(), chosen)
-        print(f"wrote {default_model_path()} (step {chosen.get('global_step')})")
+        save_weights(args.ship_to, chosen)
+        print(f"wrote {args.ship_to} (step {chosen.get('global_step')})")
 
 
 if __name__ == "__main__":

@@ -74,6 +74,26 @@ def test_averaged_weights_are_the_mean_of_the_floats(tmp_path):
     assert run.returncode == 1 and "other.safetensors" in run.stderr and "Traceback" not in run.stderr
 
 
+def test_scores_are_kept_under_the_weights_not_the_file_bytes(tmp_path):
+    """safetensors writes its metadata in another order each time: the same weights must find their scores."""
+    import json
+    import struct
+
+    import torch
+    publish_weights = load_script("scripts/publish_weights.py")
+    a, b = _weights(tmp_path / "a.safetensors", w=torch.tensor([1.0, 2.0])), tmp_path / "b.safetensors"
+    raw = a.read_bytes()
+    size = struct.unpack("<Q", raw[:8])[0]
+    header = json.loads(raw[8:8 + size])
+    header["__metadata__"] = dict(reversed(header["__metadata__"].items()))  # the keys in another order
+    text = json.dumps(header, separators=(",", ":")).encode().ljust(size)  # padded with spaces, as safetensors does
+    b.write_bytes(raw[:8] + text + raw[8 + size:])
+    other = _weights(tmp_path / "other.safetensors", w=torch.tensor([1.0, 2.5]))
+    assert a.read_bytes() != b.read_bytes()
+    assert publish_weights.weights_digest(a) == publish_weights.weights_digest(b)
+    assert publish_weights.weights_digest(a) != publish_weights.weights_digest(other)
+
+
 def test_the_kept_steps_are_taken_in_the_order_of_their_step(tmp_path):
     choose_step = load_script("scripts/choose_step.py")
     steps = tmp_path / "steps"
