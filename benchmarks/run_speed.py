@@ -2,12 +2,13 @@
 median time of each pipeline stage.
 
     python benchmarks/run_speed.py [--frames 100] [--repeats 3] [--backends openvino] [--threads 2] [--flip-average]
-                                   [--json docs/run_speed.json]
+                                   [--weights hdesnet-120x160,hdesnet-240x320] [--json docs/run_speed.json]
 
 Cases: 240x320 frames with JSON lines only, 480x640 frames with JSON lines only, and 240x320
 frames with the annotated video and JSON lines. The clip is synthetic (cad60, approach scenario)
-written as MP4; the 480x640 clip is the same frames upscaled. The shipped weights are exported per
-backend and run at their own input size (the Predictor resizes). "Network only" is the rate of the
+written as MP4; the 480x640 clip is the same frames upscaled. The shipped weights (--weights: their
+names, the default's by default) are exported per backend and run at their own input size (the
+Predictor resizes); several weights run interleaved in each round, so their rates compare. "Network only" is the rate of the
 backend's forward pass on a preprocessed frame (runs / their total time, like the end-to-end rate:
 on a loaded machine a median would hide the slow runs that the end-to-end rate pays for), measured
 before and after each case (their mean), so that both rates see the same machine load. Each case
@@ -31,7 +32,7 @@ from hdes.data.format import write_text
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.benchmark import BACKEND_SPECS, cpu_name
 from hdes.deploy.export import export_checkpoint
-from hdes.deploy.predictor import Predictor, default_model_path
+from hdes.deploy.predictor import DEFAULT_WEIGHTS, SHIPPED_WEIGHTS, Predictor, shipped_weights_path
 from hdes.deploy.processing import preprocess
 from hdes.engine.checkpoint import load_checkpoint
 from hdes.perception.demo import write_clip_video
@@ -71,40 +72,52 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--flip-average", action="store_true", help="each frame averaged with its mirror image "
                                                                     "(hdes run --flip-average): the network runs twice")
+    parser.add_argument("--weights", default=DEFAULT_WEIGHTS,
+                        help=f"comma separated shipped weights: {', '.join(SHIPPED_WEIGHTS)} (default: %(default)s)")
     parser.add_argument("--note", default="", help="what else ran on the machine (kept in the JSON)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    config = load_checkpoint(default_model_path())["config"]
-    size = tuple(config["resize"]) if config.get("resize") else (240, 320)
-    results = {"cpu": cpu_name(), "threads": args.threads, "model_input": f"{size[0]}x{size[1]}",
-               "frames": args.frames, "flip_average": args.flip_average, "note": args.note, "runs": []}
+    unknown = set(args.weights.split(",")) - set(SHIPPED_WEIGHTS)
+    if unknown:
+        parser.error(f"--weights {args.weights}: not shipped weights: {', '.join(sorted(unknown))}")
+    results = {"cpu": cpu_name(), "threads": args.threads, "frames": args.frames, "flip_average": args.flip_average,
+               "note": args.note, "runs": []}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         generate(SynthConfig(preset="cad60", frames=args.frames, seed=8000, sequence_length=args.frames,
                              scenario="approach"), tmp / "cad60", workers=2, progress=False)
         clips = {"240x320": write_clip_video(tmp / "cad60", tmp / "cad60.mp4")}
         clips["480x640"] = upscaled(clips["240x320"], tmp / "cad60-480x640.mp4", (480, 640))
-        for spec in args.backends.split(","):
-            backend, precision = BACKEND_SPECS[spec]
-            if backend == "torch":
-                path = default_model_path()
-            else:
-                path = export_checkpoint(default_model_path(), "onnx" if backend == "onnxruntime" else "openvino",
-                                         tmp / f"m-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}",
-                                         precision=precision, input_hw=size, calib=tmp / "cad60")
-            predictor = Predictor(path, backend=backend, threads=args.threads, flip_average=args.flip_average)
-            for round_ in range(1, args.repeats + 1):
+        predictors = {(name, spec): predictor_for(name, spec, args, tmp) for name in args.weights.split(",")
+                      for spec in args.backends.split(",")}
+        for round_ in range(1, args.repeats + 1):
+            for (name, spec), predictor in predictors.items():
                 for label, output, draw in CASES:
-                    row = {"backend": spec, "round": round_, **measure(predictor, clips[label], label, output, draw,
-                                                                       tmp / f"out-{spec}-{label}-{draw}-{round_}")}
+                    size = "x".join(map(str, predictor.input_hw))
+                    row = {"weights": name, "model_input": size, "backend": spec, "round": round_,
+                           **measure(predictor, clips[label], label, output, draw,
+                                     tmp / f"out-{name}-{spec}-{label}-{draw}-{round_}")}
                     results["runs"].append(row)
                     print(json.dumps(row), flush=True)
-    results["cases"] = [median_case([r for r in results["runs"] if (r["backend"], r["frames"], r["output"]) == case])
-                        for case in dict.fromkeys((r["backend"], r["frames"], r["output"]) for r in results["runs"])]
+    case_of = lambda r: (r["weights"], r["backend"], r["frames"], r["output"])  # noqa: E731
+    results["cases"] = [median_case([r for r in results["runs"] if case_of(r) == case])
+                        for case in dict.fromkeys(map(case_of, results["runs"]))]
     for case in results["cases"]:
         print(json.dumps(case), flush=True)
     if args.json:
         write_text(args.json, json.dumps(results, indent=2) + "\n")
+
+
+def predictor_for(name: str, spec: str, args: argparse.Namespace, tmp: Path) -> Predictor:
+    """The shipped weights `name` on backend `spec`, exported at their own input size where it needs an export."""
+    backend, precision = BACKEND_SPECS[spec]
+    path = shipped_weights_path(name)
+    if backend != "torch":
+        config = load_checkpoint(path)["config"]
+        path = export_checkpoint(path, "onnx" if backend == "onnxruntime" else "openvino",
+                                 tmp / f"{name}-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}",
+                                 precision=precision, input_hw=tuple(config["resize"]), calib=tmp / "cad60")
+    return Predictor(path, backend=backend, threads=args.threads, flip_average=args.flip_average)
 
 
 def measure(predictor: Predictor, clip: Path, label: str, output: str, draw: bool, out: Path) -> dict:
@@ -123,7 +136,7 @@ def measure(predictor: Predictor, clip: Path, label: str, output: str, draw: boo
 def median_case(rounds: list[dict]) -> dict:
     """A case's median over its rounds: rates, kept share and each stage's median time."""
     median = lambda values: round(float(np.median(values)), 3)  # noqa: E731
-    return {"backend": rounds[0]["backend"], "frames": rounds[0]["frames"], "output": rounds[0]["output"],
+    return {**{key: rounds[0][key] for key in ("weights", "model_input", "backend", "frames", "output")},
             "rounds": len(rounds), **{key: median([r[key] for r in rounds])
                                       for key in ("end_to_end_fps", "network_only_fps", "kept")},
             "kept_range": [min(r["kept"] for r in rounds), max(r["kept"] for r in rounds)],

@@ -1,7 +1,11 @@
 #!/bin/bash
 # The release checks of a finished training stage, and the model card's measurements of it.
 #   bash scripts/check_stage.sh runs/v4-hdesnet stage4 [last|best|WEIGHTS]
-#   (WEIGHTS: a weights file, e.g. the step scripts/choose_step.py chose from RUN/steps/)
+#   (WEIGHTS: a weights file, e.g. the step scripts/choose_step.py chose from RUN/steps/, or an average)
+#   SHIPPED=src/hdes/weights/hdesnet_cad60_240x320.safetensors bash scripts/check_stage.sh ...
+#   ships a candidate that passes as other weights beside the default, judged against the default all
+#   the same; name the file in SHIPPED_WEIGHTS (src/hdes/deploy/predictor.py) first, so that the
+#   release tests run it too.
 # 1. publish_weights.py: the latest fp32 weights always; the shipped fp16 weights only if the
 #    candidate passes the selection rule on the three 1600-scene selection sets (see its docstring).
 # 2. If it was published: its fusion calibration is measured and stored in it (the calibration
@@ -24,24 +28,25 @@ RUN=${1:?usage: check_stage.sh RUN STAGE [last|best|WEIGHTS]}
 STAGE=${2:?usage: check_stage.sh RUN STAGE [last|best|WEIGHTS]}
 CANDIDATE=${3:-last}
 PYTHON=${PYTHON:-.venv/bin/python}
-SHIPPED=src/hdes/weights/hdesnet_cad60.safetensors
+DEFAULT=src/hdes/weights/hdesnet_cad60.safetensors   # what every candidate is judged against
+SHIPPED=${SHIPPED:-$DEFAULT}                          # where a candidate that passes goes
 case $CANDIDATE in best|last) WEIGHTS=$RUN/$CANDIDATE.pt ;; *) WEIGHTS=$CANDIDATE ;; esac
 
-$PYTHON scripts/publish_weights.py "$RUN" --candidate "$CANDIDATE"
-if ! git diff --quiet -- $SHIPPED; then
+$PYTHON scripts/publish_weights.py "$RUN" --candidate "$CANDIDATE" --ship-to $SHIPPED
+if [ -n "$(git status --porcelain -- $SHIPPED)" ]; then   # written (a new file, or new weights)
   # the clips' twins with WHO-calibrated people, as the selection sets (since sitting 22)
-  $PYTHON benchmarks/tracking_fusion.py --calibrate --clips 60 --clips-dir runs/tracking_clips --body-heights who \
+  $PYTHON benchmarks/tracking_fusion.py --calibrate --model $SHIPPED --clips 60 --clips-dir runs/tracking_clips --body-heights who \
     --json docs/tracking_calibration_$STAGE.json
   DEV="--clips 6 --frames 60 --scenario approach --first-seed 9300 --no-demo --clips-dir runs/dev_clips --body-heights who"
-  git show HEAD:$SHIPPED > runs/committed_weights.safetensors
+  git show HEAD:$DEFAULT > runs/committed_weights.safetensors
   $PYTHON benchmarks/tracking_fusion.py $DEV --model runs/committed_weights.safetensors --json runs/tracking_dev_committed.json
-  $PYTHON benchmarks/tracking_fusion.py $DEV --json docs/tracking_dev_$STAGE.json
-  $PYTHON benchmarks/person_statistic.py --data runs/dev_clips/approach-930[0-5]-60-who --json docs/person_statistic_$STAGE.json
+  $PYTHON benchmarks/tracking_fusion.py $DEV --model $SHIPPED --json docs/tracking_dev_$STAGE.json
+  $PYTHON benchmarks/person_statistic.py --models $SHIPPED --data runs/dev_clips/approach-930[0-5]-60-who --json docs/person_statistic_$STAGE.json
   if $PYTHON -m pytest -q tests/test_run.py tests/test_deploy.py && $PYTHON scripts/tracking_check.py docs/tracking_dev_$STAGE.json runs/tracking_dev_committed.json \
-      && $PYTHON scripts/speed_path_check.py docs/person_statistic_$STAGE.json; then
+      && $PYTHON scripts/speed_path_check.py docs/person_statistic_$STAGE.json $SHIPPED; then
     echo "check_stage: $WEIGHTS is the new shipped model"
   else
-    git checkout -- $SHIPPED
+    git checkout -- $SHIPPED 2> /dev/null || rm $SHIPPED   # the committed weights, or none
     echo "check_stage: $WEIGHTS held back: tests/test_run.py or tests/test_deploy.py, the tracking check or the speed-path check fails with it; the shipped weights are unchanged"
   fi
 fi

@@ -59,6 +59,9 @@ CLI_CASES = [
     ("data check {meta_only}", "index.jsonl: missing; the dataset is unfinished: rerun the `hdes data synth`", 2),
     ("train --data {mixed} --out {tmp}/run-mixed --batch-size 2 --workers 0 --max-steps 1",
      "frames of 2 sizes (64x40, 64x48) cannot be batched at native size; pass --resize HxW", 2),
+    # a model that is neither a file nor shipped weights
+    ("run {image} --model hdesnet-60x80", "hdesnet-60x80: no such model file; give a checkpoint, .safetensors, "
+     ".onnx, .xml or .engine file, or shipped weights: hdesnet-120x160", 2),
     # a distance source that does not exist
     ("run {image} --out {tmp}/run-fuse --fuse network,lidar",
      "--fuse network,lidar: give network and any of ground_plane, height_prior, floor_scale, comma separated", 2),

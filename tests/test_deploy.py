@@ -7,7 +7,7 @@ import torch
 from hdes.cli import main
 from hdes.deploy.backends import BackendUnavailable, model_info, open_backend
 from hdes.deploy.export import export
-from hdes.deploy.predictor import Predictor
+from hdes.deploy.predictor import SHIPPED_WEIGHTS, Predictor, shipped_weights_path
 from hdes.models import build
 
 SIZE = (96, 128)
@@ -239,33 +239,32 @@ REDUCED_PRECISION_BOUNDS = {"openvino-bf16": (0.998, 0.995), "onnxruntime-int8":
                             "openvino-int8": (0.995, 0.99)}
 
 
-@pytest.fixture(scope="module")
-def shipped_onnx(shipped_frames):
-    """The shipped weights exported once to fp32 ONNX at their training size, for every reduced precision."""
-    from hdes.deploy.predictor import default_model_path
+@pytest.fixture(scope="module", params=list(SHIPPED_WEIGHTS))
+def shipped_onnx(shipped_frames, request):
+    """Each shipped weights file exported once to fp32 ONNX at its training size, for every reduced
+    precision: (its name, the .onnx)."""
     from hdes.engine.checkpoint import model_from_checkpoint
 
-    model, checkpoint = model_from_checkpoint(default_model_path())
+    model, checkpoint = model_from_checkpoint(shipped_weights_path(request.param))
     size = tuple(checkpoint["config"]["resize"])
     info = model_info(model, "hdesnet", checkpoint["config"]["model_options"], size)
-    return export(model, info, "onnx", shipped_frames[0] / "shipped.onnx")
+    return request.param, export(model, info, "onnx", shipped_frames[0] / f"{request.param}.onnx")
 
 
 @pytest.mark.parametrize("spec", list(REDUCED_PRECISION_BOUNDS))
-def test_reduced_precision_agreement_on_the_shipped_model(shipped_frames, shipped_onnx, spec):
+def test_reduced_precision_agreement_on_the_shipped_models(shipped_frames, shipped_onnx, spec):
     """The steps of `export` from its fp32 ONNX on: INT8 quantisation, then OpenVINO conversion."""
     from hdes.deploy.backends import read_onnx_info
     from hdes.deploy.export import calibration_frames, export_openvino, quantize_int8
-    from hdes.deploy.predictor import default_model_path
 
     root, frames = shipped_frames
     backend, precision = spec.split("-")
-    onnx = shipped_onnx
+    name, onnx = shipped_onnx
     if precision == "int8":
-        onnx = quantize_int8(shipped_onnx, root / f"{spec}.onnx",
-                             calibration_frames(root / "data", read_onnx_info(shipped_onnx), 64))
-    path = onnx if backend == "onnxruntime" else export_openvino(onnx, root / f"{spec}.xml", precision)
-    reference = Predictor(default_model_path()).predict(frames)
+        onnx = quantize_int8(onnx, root / f"{name}-{spec}.onnx",
+                             calibration_frames(root / "data", read_onnx_info(onnx), 64))
+    path = onnx if backend == "onnxruntime" else export_openvino(onnx, root / f"{name}-{spec}.xml", precision)
+    reference = Predictor(name).predict(frames)
     depth_agreement, mask_agreement = _agreement(reference, Predictor(path, backend=backend).predict(frames))
     min_depth, min_mask = REDUCED_PRECISION_BOUNDS[spec]
     assert depth_agreement >= min_depth and mask_agreement >= min_mask, (depth_agreement, mask_agreement)

@@ -12,7 +12,7 @@ import pytest
 
 from hdes.cli import main
 from hdes.data.synth.generator import FrameRenderer, SynthConfig
-from hdes.deploy.predictor import Predictor
+from hdes.deploy.predictor import SHIPPED_WEIGHTS, Predictor
 from hdes.perception.demo import approach_warnings, demo
 from hdes.perception.people import Person, find_people, intrinsics_for
 from hdes.perception.pipeline import RunConfig, run
@@ -82,8 +82,9 @@ def test_a_person_broken_at_the_waist_stays_one_person():
     assert len(people) == 1 and people[0].bbox == (30, 10, 40, 50)
 
 
-def test_speed_path_matches_the_full_resolution_path(synthetic_frames):
-    predictor = Predictor()
+@pytest.mark.parametrize("weights", list(SHIPPED_WEIGHTS))
+def test_speed_path_matches_the_full_resolution_path(synthetic_frames, weights):
+    predictor = Predictor(weights)
     for rgb, depth, instances, record in synthetic_frames:
         k = record.intrinsics
         prediction = predictor.predict(rgb)

@@ -220,9 +220,9 @@ def _bench_speed(args: argparse.Namespace) -> int:
 
 def _open_predictor(args: argparse.Namespace):
     """The Predictor of `_add_predictor_arguments`' flags."""
-    from .deploy.predictor import Predictor, default_model_path
+    from .deploy.predictor import Predictor
 
-    return Predictor(Path(args.model) if args.model else default_model_path(), backend=args.backend,
+    return Predictor(args.model, backend=args.backend,
                      device=args.device, threads=args.threads, input_hw=_size(args.input_size),
                      flip_average=args.flip_average)
 
@@ -357,8 +357,8 @@ def _add_predictor_arguments(parser: argparse.ArgumentParser) -> None:
     """The model, runtime and camera flags that `hdes run` and `hdes serve` share."""
     from .cameras import CAMERAS, DEFAULT_CAMERA
 
-    parser.add_argument("--model", help="checkpoint, .safetensors, .onnx, .xml or .engine (default: the shipped "
-                                        "HDES-Net weights)")
+    parser.add_argument("--model", help="checkpoint, .safetensors, .onnx, .xml or .engine, or the name of shipped "
+                                        "weights (default: hdesnet-120x160)")
     parser.add_argument("--backend", choices=["torch", "onnxruntime", "openvino", "tensorrt"],
                         help="default: from the model file's extension")
     parser.add_argument("--device", default="cpu", help="default: %(default)s")
@@ -433,7 +433,7 @@ def _add_run_commands(commands) -> None:
                                         "person's distance against the clip's exact ground truth.")
     d.add_argument("--out", type=Path, default=Path("demo_out"), help="default: %(default)s")
     d.add_argument("--frames", type=int, default=60, help="clip length at 10 frames/s (default: %(default)s)")
-    d.add_argument("--model", help="another model file (default: the shipped weights)")
+    d.add_argument("--model", help="another model file, or shipped weights (default: hdesnet-120x160)")
     d.add_argument("--backend", choices=["torch", "onnxruntime", "openvino"], help="default: torch")
     d.set_defaults(handler=_demo)
 

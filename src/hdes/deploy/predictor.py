@@ -31,12 +31,13 @@ class Predictor:
 
     def __init__(self, path_or_model=None, backend: str | None = None, device: str = "cpu",
                  threads: int | None = None, input_hw: tuple[int, int] | None = None, flip_average: bool = False):
-        """path_or_model: a model file or module (default: the shipped weights); backend: torch,
+        """path_or_model: a model file or module, or the name of shipped weights (SHIPPED_WEIGHTS;
+        default: the default's); backend: torch,
         onnxruntime, openvino or tensorrt (default: from the file's suffix, as `backends.backend_for`);
         input_hw overrides the model's input size (torch and dynamic exports accept any size);
         flip_average also runs the network on each frame's mirror image and averages the two
         (`average_with_mirror`): twice the network's time, a little more accuracy (docs/BENCHMARKS.md)."""
-        source = default_model_path() if path_or_model is None else path_or_model
+        source = model_source(path_or_model)
         self.model_path = Path(source) if isinstance(source, (str, Path)) else None  # None: a module
         self.backend = open_backend(source, backend, device, threads)
         self.info = replace(self.backend.info, input_hw=input_hw) if input_hw else self.backend.info
@@ -92,6 +93,30 @@ class Predictor:
         return depth_scale(fx, frame_width, ratio)
 
 
+#: the HDES-Net weights shipped inside the package, by the names `Predictor` and `hdes run --model` take
+#: (docs/MODEL_CARD.md); the release tests run each of them
+SHIPPED_WEIGHTS = {"hdesnet-120x160": "hdesnet_cad60.safetensors"}
+DEFAULT_WEIGHTS = "hdesnet-120x160"
+
+
+def shipped_weights_path(name: str = DEFAULT_WEIGHTS) -> Path:
+    """The file of the shipped weights called `name` (a key of SHIPPED_WEIGHTS)."""
+    return Path(__file__).resolve().parent.parent / "weights" / SHIPPED_WEIGHTS[name]
+
+
 def default_model_path() -> Path:
-    """The weights shipped inside the package."""
-    return Path(__file__).resolve().parent.parent / "weights" / "hdesnet_cad60.safetensors"
+    """The default weights shipped inside the package."""
+    return shipped_weights_path()
+
+
+def model_source(path_or_model):
+    """What `Predictor` opens: the default weights for None, a shipped file for a SHIPPED_WEIGHTS name,
+    anything else (a path, a module) as it is."""
+    if path_or_model is None:
+        return default_model_path()
+    if isinstance(path_or_model, str) and path_or_model in SHIPPED_WEIGHTS:
+        return shipped_weights_path(path_or_model)
+    if isinstance(path_or_model, (str, Path)) and not Path(path_or_model).exists():
+        raise ValueError(f"{path_or_model}: no such model file; give a checkpoint, .safetensors, .onnx, .xml or "
+                         f".engine file, or shipped weights: {', '.join(SHIPPED_WEIGHTS)}")
+    return path_or_model
