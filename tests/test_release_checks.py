@@ -74,6 +74,25 @@ def test_averaged_weights_are_the_mean_of_the_floats(tmp_path):
     assert run.returncode == 1 and "other.safetensors" in run.stderr and "Traceback" not in run.stderr
 
 
+def test_batch_norm_statistics_are_recomputed_on_the_runs_training_frames(tmp_path):
+    import torch
+    from conftest import write_tiny_dataset
+    from hdes.engine.config import TrainConfig, resolve_recipe
+    from hdes.models import build
+    average_weights = load_script("scripts/average_weights.py")
+    data = write_tiny_dataset(tmp_path / "data", frames=12)
+    config = TrainConfig(data=str(data), out=str(tmp_path / "run"), model="hdesnet",
+                         model_options={"width_mult": 0.25, "channels": 16}, workers=0, device="cpu",
+                         recipe=resolve_recipe("quick", epochs=1, batch_size=2))
+    state = build("hdesnet", **config.model_options).state_dict()
+    recomputed = average_weights.reestimate_batch_norm({"model": state, "config": config.to_dict(), "results": {}},
+                                                       frames=4)["model"]
+    means = [k for k in state if k.endswith("running_mean")]
+    assert means and all(not torch.equal(recomputed[k], state[k]) for k in means)  # fresh statistics: not zeros
+    assert all(recomputed[k.replace("running_mean", "num_batches_tracked")].item() == 2 for k in means)  # 4 frames
+    assert all(torch.equal(recomputed[k], v) for k, v in state.items() if "running_" not in k and "num_batches" not in k)
+
+
 def test_scores_are_kept_under_the_weights_not_the_file_bytes(tmp_path):
     """safetensors writes its metadata in another order each time: the same weights must find their scores."""
     import json

@@ -77,7 +77,8 @@ def _compositor(config: TrainConfig) -> PhotoCompositor | None:
                            CompositeConfig(config.photo_negatives, config.photo_backgrounds, config.photo_textures))
 
 
-def _loaders(config: TrainConfig, runtime: Runtime) -> tuple[DataLoader, AugmentedDataset, EpochSampler, DataLoader]:
+def build_loaders(config: TrainConfig, runtime: Runtime) -> tuple[DataLoader, AugmentedDataset, EpochSampler, DataLoader]:
+    """The training loader (with its dataset and sampler) and the validation loader of a run."""
     if config.recipe.batch_size % runtime.world:
         raise ValueError(f"--batch-size {config.recipe.batch_size} must be a multiple of the {runtime.world} processes")
     per_rank = config.recipe.batch_size // runtime.world
@@ -325,7 +326,7 @@ def train(config: TrainConfig, *, resume: bool = False, progress: bool = True, s
     """
     checkpoint = _check_out(config, resume)
     runtime = setup(config.device)
-    loaders = _loaders(config, runtime)
+    loaders = build_loaders(config, runtime)
     state = restore(config, runtime, checkpoint, loaders[2].batches_per_epoch())
     out = Path(config.out)
     if runtime.is_main:
