@@ -80,8 +80,9 @@ def calibration_frames(calib: Path, info: ModelInfo, frames: int) -> _FrameReade
     return _FrameReader(calib, info.input_hw, "image", frames)
 
 
-def quantize_int8(onnx_path: Path, out: Path, reader: _FrameReader) -> Path:
-    """Static post-training INT8 (QDQ, per-channel 7-bit weights) calibrated on real frames (`calibration_frames`).
+def quantize_int8(onnx_path: Path, out: Path, reader: _FrameReader, calibration: str = "MinMax") -> Path:
+    """Static post-training INT8 (QDQ, per-channel 7-bit weights) calibrated on real frames (`calibration_frames`);
+    calibration: how activation ranges are set (MinMax, or Percentile, for benchmarks/int8_agreement.py).
 
     Weights use 7 of their 8 bits (`reduce_range`): x86 CPUs without VNNI (AVX2 only) sum pairs of
     u8 x s8 products in int16, which saturates with full-range weights; OpenVINO and ONNX Runtime
@@ -96,7 +97,7 @@ def quantize_int8(onnx_path: Path, out: Path, reader: _FrameReader) -> Path:
         quant_pre_process(str(onnx_path), str(prepared), skip_symbolic_shape=True)
         quantize_static(str(prepared), str(tmp), reader, quant_format=QuantFormat.QDQ, per_channel=True,
                         reduce_range=True, activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        calibrate_method=CalibrationMethod.MinMax)
+                        calibrate_method=CalibrationMethod[calibration])
         write_onnx_metadata(tmp, replace(info, precision="int8"))
     return out
 
