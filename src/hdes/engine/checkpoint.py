@@ -47,8 +47,9 @@ def save_weights(path: Path, checkpoint: dict, dtype: torch.dtype | None = torch
                 "results": json.dumps(checkpoint.get("results", {}))}
     if checkpoint.get("fusion") is not None:
         metadata["fusion"] = json.dumps(checkpoint["fusion"])
-    if progress_of(checkpoint) is not None:
-        metadata["progress"] = json.dumps(progress_of(checkpoint))
+    progress = progress_of(checkpoint)
+    if progress is not None:
+        metadata["progress"] = json.dumps(progress)
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp), metadata=metadata)
 
