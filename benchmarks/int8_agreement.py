@@ -1,13 +1,15 @@
-"""How much of each weights file's depth its INT8 export keeps, with two calibration methods.
+"""How much of each weights file's depth its INT8 export keeps, with and without the fp32 stem, and
+what the fp32 stem costs in speed.
 
-    python benchmarks/int8_agreement.py [NAME=WEIGHTS ...]     (default: the shipped weights)
+    python benchmarks/int8_agreement.py [NAME=WEIGHTS ...] [--rounds 5] [--seed 4242]   (default: every shipped file)
 
-On the 24 synthetic frames of tests/test_deploy.py's INT8 test (seed 4242), each weights file is
-exported to fp32 ONNX at its training size and quantised as `hdes export --precision int8` does
-(QDQ, per-channel 7-bit weights), once with MinMax and once with Percentile activation ranges,
-calibrated on the same frames. Printed: the share of depth pixels within 1.25x of the fp32 model's
-(the test asks 99.5 %). Sitting 32 (docs/TRAINING.md, items 7 and 11) measured the 240x320 stages
-with it.
+On 24 synthetic frames (seed 4242, those of tests/test_deploy.py's INT8 test; --seed renders others),
+each weights file is exported to fp32 ONNX at its training size and quantised as `hdes export
+--precision int8` does (QDQ, MinMax ranges, per-channel 7-bit weights, calibrated on the same frames),
+once with every convolution in INT8 and once with the first `FP32_STEM_CONVS` convolutions kept fp32.
+Printed, for ONNX Runtime and OpenVINO: the share of depth pixels within 1.25x of the fp32 model's
+(the test asks 99.5 %), the share of pixels with the same person label, and the batch-1 latency at
+2 threads, all cases timed interleaved in one run (`hdes bench speed`'s method).
 """
 
 from __future__ import annotations
@@ -20,28 +22,34 @@ import numpy as np
 
 from hdes.data.format import frame_paths, read_index, read_rgb
 from hdes.data.synth.generator import SynthConfig, generate
-from hdes.deploy.backends import model_info, read_onnx_info
-from hdes.deploy.export import calibration_frames, export, quantize_int8
-from hdes.deploy.predictor import DEFAULT_WEIGHTS, Predictor, default_model_path
+from hdes.deploy.backends import model_info, open_backend, read_onnx_info
+from hdes.deploy.benchmark import cpu_name, time_interleaved
+from hdes.deploy.export import FP32_STEM_CONVS, calibration_frames, export, export_openvino, quantize_int8
+from hdes.deploy.predictor import SHIPPED_WEIGHTS, Predictor, shipped_weights_path
 from hdes.engine.checkpoint import model_from_checkpoint
 
 
-def depth_agreement(reference, results) -> float:
-    """The share of pixels whose depths agree within 1.25x."""
+def agreement(reference, results) -> tuple[float, float]:
+    """(share of pixels whose depths agree within 1.25x, share of pixels with the same person label)."""
     ratio = np.concatenate([np.maximum(a.depth_m / np.maximum(b.depth_m, 1e-6),
                                        b.depth_m / np.maximum(a.depth_m, 1e-6)).ravel()
                             for a, b in zip(reference, results)])
-    return float(np.mean(ratio < 1.25))
+    masks = np.mean([np.mean(a.person_mask == b.person_mask) for a, b in zip(reference, results)])
+    return float(np.mean(ratio < 1.25)), float(masks)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("weights", nargs="*", metavar="NAME=WEIGHTS", help="default: the shipped weights")
+    parser.add_argument("weights", nargs="*", metavar="NAME=WEIGHTS", help="default: every shipped weights file")
+    parser.add_argument("--rounds", type=int, default=5, help="timing rounds (default 5)")
+    parser.add_argument("--seed", type=int, default=4242, help="the frames' seed (default 4242, the test's)")
     args = parser.parse_args()
-    named = [item.split("=", 1) for item in args.weights] or [(DEFAULT_WEIGHTS, str(default_model_path()))]
+    named = ([item.split("=", 1) for item in args.weights]
+             or [(name, str(shipped_weights_path(name))) for name in SHIPPED_WEIGHTS])
+    cases = []
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        generate(SynthConfig(frames=24, seed=4242, sequence_length=6), root / "data", progress=False)
+        generate(SynthConfig(frames=24, seed=args.seed, sequence_length=6), root / "data", progress=False)
         frames = [read_rgb(frame_paths(root / "data", r.frame)["rgb"]) for r in read_index(root / "data")]
         for name, weights in named:
             model, checkpoint = model_from_checkpoint(Path(weights))
@@ -49,12 +57,25 @@ def main() -> None:
                               tuple(checkpoint["config"]["resize"]))
             onnx = export(model, info, "onnx", root / f"{name}.onnx")
             reference = Predictor(Path(weights)).predict(frames)
-            for method in ("MinMax", "Percentile"):
-                out = quantize_int8(onnx, root / f"{name}-{method}.onnx",
-                                    calibration_frames(root / "data", read_onnx_info(onnx), 64), calibration=method)
-                agreement = depth_agreement(reference, Predictor(out, backend="onnxruntime").predict(frames))
-                print(f"{name}: INT8 ({method}) keeps {100 * agreement:.2f} % of the depth pixels within "
-                      f"1.25x of fp32", flush=True)
+            for stem in (0, FP32_STEM_CONVS):
+                int8 = quantize_int8(onnx, root / f"{name}-stem{stem}.onnx",
+                                     calibration_frames(root / "data", read_onnx_info(onnx), 64), fp32_stem_convs=stem)
+                for backend, path in (("onnxruntime", int8),
+                                      ("openvino", export_openvino(int8, root / f"{name}-stem{stem}.xml", "int8"))):
+                    depth, mask = agreement(reference, Predictor(path, backend=backend).predict(frames))
+                    x = np.random.default_rng(0).random((1, 3, *info.input_hw), dtype=np.float32)
+                    cases.append({"name": name, "stem": stem, "backend": backend, "depth": depth, "mask": mask,
+                                  "runner": open_backend(path, backend, "cpu", 2), "x": x})
+                    print(f"{name}, {stem} fp32 stem convolutions, {backend} INT8: depth {100 * depth:.2f} %, "
+                          f"mask {100 * mask:.2f} %", flush=True)
+        time_interleaved(cases, rounds=args.rounds, block_s=0.3, warmup=5)
+    print(f"\n{cpu_name()}, 2 threads, batch 1, {args.rounds} interleaved rounds; frames of seed {args.seed}\n")
+    print("| weights | fp32 stem convolutions | backend | depth within 1.25x | same person label | median ms | FPS |")
+    print("|---|---|---|---|---|---|---|")
+    for case in cases:
+        median = float(np.median(case["times"]))
+        print(f"| {case['name']} | {case['stem']} | {case['backend']} INT8 | {100 * case['depth']:.2f} % | "
+              f"{100 * case['mask']:.2f} % | {median:.2f} | {1000 / median:.1f} |")
 
 
 if __name__ == "__main__":

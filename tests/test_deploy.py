@@ -192,12 +192,12 @@ def test_a_fusion_calibration_travels_with_the_weights_into_exports(calibrated_e
         write_fusion_calibration(out, calibration)
 
 
-def test_int8_export_keeps_every_metadata_key(exported, frames, tmp_path):
+def test_int8_export_keeps_every_metadata_key_and_the_stem_fp32(exported, frames, tmp_path):
     import onnx
     from PIL import Image
 
     from hdes.deploy.backends import read_onnx_info
-    from hdes.deploy.export import calibration_frames, quantize_int8
+    from hdes.deploy.export import FP32_STEM_CONVS, calibration_frames, quantize_int8
 
     for i, frame in enumerate(frames):
         Image.fromarray(frame).save(tmp_path / f"{i}.png")
@@ -207,6 +207,11 @@ def test_int8_export_keeps_every_metadata_key(exported, frames, tmp_path):
             (("fp32", exported["onnx"]), ("int8", int8))}
     assert set(meta["int8"]) == set(meta["fp32"]) and meta["int8"]["precision"] == "int8"
     assert Predictor(int8).info.precision == "int8"
+    graph = onnx.load(str(int8)).graph
+    dequantized = {output for node in graph.node if node.op_type == "DequantizeLinear" for output in node.output}
+    quantized_inputs = [any(name in dequantized for name in node.input)
+                        for node in graph.node if node.op_type == "Conv"]
+    assert quantized_inputs[:FP32_STEM_CONVS] == [False] * FP32_STEM_CONVS and all(quantized_inputs[FP32_STEM_CONVS:])
 
 
 @pytest.fixture(scope="module")

@@ -91,6 +91,23 @@ def _random_calibration(folder: Path, size: tuple[int, int], count: int = 8) -> 
     return folder
 
 
+def time_interleaved(cases: list[dict], *, rounds: int, block_s: float, warmup: int, progress: bool = True) -> None:
+    """Time each case's `runner.run(x)`, taking turns in blocks of about `block_s` seconds, `rounds` times;
+    each case's per-call times (ms) are appended to its "times" list."""
+    for case in cases:  # warm-up, and an estimate of each case's block length
+        start = time.perf_counter()
+        for _ in range(warmup):
+            case["runner"].run(case["x"])
+        case["block"] = max(3, int(block_s / max((time.perf_counter() - start) / warmup, 1e-4)))
+    for _ in tqdm(range(rounds), desc="timing", unit="round", disable=None if progress else True):
+        for case in cases:
+            run, x, times = case["runner"].run, case["x"], case.setdefault("times", [])
+            for _ in range(case["block"]):
+                start = time.perf_counter()
+                run(x)
+                times.append((time.perf_counter() - start) * 1000)
+
+
 def run_speed_benchmark(models: list[str], backends: list[str], sizes: list[tuple[int, int]], *,
                         threads: int = 2, rounds: int = 5, block_s: float = 0.3, warmup: int = 5,
                         device: str = "cpu", progress: bool = True) -> dict:
@@ -121,19 +138,8 @@ def run_speed_benchmark(models: list[str], backends: list[str], sizes: list[tupl
                         runner = open_backend(path, backend, "cuda" if backend == "tensorrt" else device, threads)
                     x = np.random.default_rng(0).random((1, 3, *size), dtype=np.float32)
                     cases.append({"model": label, "backend": spec, "size": f"{size[0]}x{size[1]}",
-                                  "runner": runner, "x": x, "times": []})
-        for case in cases:  # warm-up, and an estimate of each case's block length
-            start = time.perf_counter()
-            for _ in range(warmup):
-                case["runner"].run(case["x"])
-            case["block"] = max(3, int(block_s / max((time.perf_counter() - start) / warmup, 1e-4)))
-        for _ in tqdm(range(rounds), desc="timing", unit="round", disable=None if progress else True):
-            for case in cases:
-                run, x, times = case["runner"].run, case["x"], case["times"]
-                for _ in range(case["block"]):
-                    start = time.perf_counter()
-                    run(x)
-                    times.append((time.perf_counter() - start) * 1000)
+                                  "runner": runner, "x": x})
+        time_interleaved(cases, rounds=rounds, block_s=block_s, warmup=warmup, progress=progress)
     results = []
     for case in cases:
         times = np.array(case["times"])

@@ -80,13 +80,26 @@ def calibration_frames(calib: Path, info: ModelInfo, frames: int) -> _FrameReade
     return _FrameReader(calib, info.input_hw, "image", frames)
 
 
-def quantize_int8(onnx_path: Path, out: Path, reader: _FrameReader, calibration: str = "MinMax") -> Path:
-    """Static post-training INT8 (QDQ, per-channel 7-bit weights) calibrated on real frames (`calibration_frames`);
-    calibration: how activation ranges are set (MinMax, or Percentile, for benchmarks/int8_agreement.py).
+#: how many convolutions, from the image on, stay fp32 in an INT8 export (docs/BENCHMARKS.md, "Parity")
+FP32_STEM_CONVS = 2
+
+
+def stem_convs(onnx_path: Path, count: int = FP32_STEM_CONVS) -> list[str]:
+    """The names of the first `count` Conv nodes of an ONNX graph, in graph (topological) order."""
+    import onnx
+
+    return [node.name for node in onnx.load(str(onnx_path)).graph.node if node.op_type == "Conv"][:count]
+
+
+def quantize_int8(onnx_path: Path, out: Path, reader: _FrameReader, fp32_stem_convs: int = FP32_STEM_CONVS) -> Path:
+    """Static post-training INT8 (QDQ, MinMax activation ranges, per-channel 7-bit weights) calibrated on
+    real frames (`calibration_frames`).
 
     Weights use 7 of their 8 bits (`reduce_range`): x86 CPUs without VNNI (AVX2 only) sum pairs of
     u8 x s8 products in int16, which saturates with full-range weights; OpenVINO and ONNX Runtime
     both then lose depth on some scenes (docs/BENCHMARKS.md, "Parity").
+    The first `fp32_stem_convs` convolutions (the stem, at the highest resolutions) stay fp32: quantising
+    them lost up to 0.8 % of the depth pixels of the 240x320 weights (benchmarks/int8_agreement.py).
     """
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
@@ -97,7 +110,8 @@ def quantize_int8(onnx_path: Path, out: Path, reader: _FrameReader, calibration:
         quant_pre_process(str(onnx_path), str(prepared), skip_symbolic_shape=True)
         quantize_static(str(prepared), str(tmp), reader, quant_format=QuantFormat.QDQ, per_channel=True,
                         reduce_range=True, activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        calibrate_method=CalibrationMethod[calibration])
+                        calibrate_method=CalibrationMethod.MinMax,
+                        nodes_to_exclude=stem_convs(prepared, fp32_stem_convs))
         write_onnx_metadata(tmp, replace(info, precision="int8"))
     return out
 
