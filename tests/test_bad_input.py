@@ -61,7 +61,7 @@ CLI_CASES = [
      "frames of 2 sizes (64x40, 64x48) cannot be batched at native size; pass --resize HxW", 2),
     # a model that is neither a file nor shipped weights
     ("run {image} --model hdesnet-60x80", "hdesnet-60x80: no such model file; give a checkpoint, .safetensors, "
-     ".onnx, .xml or .engine file, or shipped weights: hdesnet-120x160", 2),
+     ".onnx, .xml or .engine file, or shipped weights: hdesnet-120x160, hdesnet-240x320", 2),
     # a distance source that does not exist
     ("run {image} --out {tmp}/run-fuse --fuse network,lidar",
      "--fuse network,lidar: give network and any of ground_plane, height_prior, floor_scale, comma separated", 2),

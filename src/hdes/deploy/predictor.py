@@ -95,7 +95,8 @@ class Predictor:
 
 #: the HDES-Net weights shipped inside the package, by the names `Predictor` and `hdes run --model` take
 #: (docs/MODEL_CARD.md); the release tests run each of them
-SHIPPED_WEIGHTS = {"hdesnet-120x160": "hdesnet_cad60.safetensors"}
+SHIPPED_WEIGHTS = {"hdesnet-120x160": "hdesnet_cad60.safetensors",
+                   "hdesnet-240x320": "hdesnet_cad60_240x320.safetensors"}
 DEFAULT_WEIGHTS = "hdesnet-120x160"
 
 
