@@ -1,10 +1,11 @@
 """Average weights of one training trajectory (a "model soup") and judge the average like a stage.
 
     python scripts/average_weights.py A.safetensors B.safetensors [...] [--out AVERAGE.safetensors]
-                                      [--batch-norm-frames 2000]
+                                      [--batch-norm-frames 2000] [--against SHIPPED.safetensors]
 
 Every floating-point tensor (batch-norm statistics included, unless --batch-norm-frames recomputes
-them on training frames) is the uniform mean of the inputs'; the others are the last input's. The average is scored in fp16 against the committed shipped weights by
+them on training frames) is the uniform mean of the inputs'; the others are the last input's. The
+average is scored in fp16 against the committed shipped weights (--against: another shipped file) by
 scripts/publish_weights.py's selection rule, on the same selection sets, and the rule's verdict is
 printed. Nothing in the repository is written; --out keeps the average as fp32 weights, e.g. for
 `hdes train --init` or for scripts/publish_weights.py through a run folder. The inputs must share one
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import torch
 
+from hdes.deploy.predictor import default_model_path
 from hdes.engine.checkpoint import CheckpointError, load_checkpoint, save_weights
 from publish_weights import judge
 
@@ -79,6 +81,8 @@ def main() -> None:
     parser.add_argument("--batch-norm-frames", type=int, default=0, metavar="N",
                         help="recompute the batch-norm statistics on the first N training samples of the last "
                              "input's run (its sets must be on this machine; default: keep the averaged ones)")
+    parser.add_argument("--against", type=Path, default=default_model_path(),
+                        help="the shipped weights the average is judged against (default: the default weights)")
     args = parser.parse_args()
     if len(args.weights) < 2:
         parser.error("give two or more weights files to average")
@@ -94,7 +98,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "average.safetensors"
         save_weights(candidate, averaged)  # fp16, scored as it would ship
-        reasons = judge(candidate)
+        reasons = judge(candidate, args.against)
     print("the average would not ship: " + "; ".join(reasons) if reasons else "the average passes the selection rule")
 
 

@@ -6,9 +6,9 @@
   place), with the run's progress: a fresh machine continues the run with `hdes train --resume` from
   it, or starts the next stage with `--init`.
 - src/hdes/weights/hdesnet_cad60.safetensors (the default shipped fp16 weights; --ship-to another
-  shipped file, judged against the same default): RUN/best.pt (or
-  RUN/last.pt with --candidate last, or a weights file such as the step scripts/choose_step.py
-  chose), only if it passes the selection rule against the committed weights. Both are scored on the same frames with `hdes eval`'s code, so each person is scored
+  shipped file): RUN/best.pt (or RUN/last.pt with --candidate last, or a weights file such as the
+  step scripts/choose_step.py chose), only if it passes the selection rule against the committed
+  weights it would replace (the --ship-to file; a new file, against the default weights). Both are scored on the same frames with `hdes eval`'s code, so each person is scored
   twice (for weights of another input size: over the frames where both list as many people, at
   most 1 % of them left out), and a bootstrap over the people (pairs kept together) gives a 95 % interval of the
   difference of the median person distance errors (`hdes.metrics.paired_median_difference`), whole
@@ -126,8 +126,14 @@ def scene_set_folder(kind: str, name: str, synth: SynthConfig) -> Path:
     return Path(f"runs/{kind}{synth.frames}-{name}-{synth.seed}{synth.folder_suffix}")
 
 
-def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[str]:
-    """Score the fp16 weights file `candidate` against the committed shipped weights on the selection
+def judged_against(ship_to: Path) -> Path:
+    """The committed weights a candidate for `ship_to` must beat: the file it would replace, or the
+    default weights for a new file."""
+    return ship_to if ship_to.is_file() else default_model_path()
+
+
+def judge(candidate: Path, committed: Path, validation: tuple[Path, str] | None = None) -> list[str]:
+    """Score the fp16 weights file `candidate` against the `committed` shipped weights on the selection
     sets (rendered where missing) and, reported only, on `validation` (a data folder and its split) and
     the worn selection sets; print each set's lines and return the rule's reasons to keep the committed
     weights (none: it ships)."""
@@ -145,7 +151,7 @@ def judge(candidate: Path, validation: tuple[Path, str] | None = None) -> list[s
         generate(synth, selection, workers=2)
         sets.append((str(selection), selection, "all", True))
     for label, data, split, decides in sets:
-        new, old = score(candidate, data, split), score(default_model_path(), data, split)
+        new, old = score(candidate, data, split), score(committed, data, split)
         for name, results in (("committed", old), ("candidate", new)):
             print(f"{name}: person distance error {results['person_distance_rel']:.4f}, "
                   f"People IoU {results['people_iou']:.4f}, RMSE {results['rmse']:.4f} m on {label}")
@@ -178,8 +184,9 @@ def main() -> None:
     parser.add_argument("--candidate", default="best",
                         help="best (RUN/best.pt), last (RUN/last.pt) or a weights file, e.g. RUN/steps/step1000.safetensors")
     parser.add_argument("--ship-to", type=Path, default=default_model_path(),
-                        help="where a candidate that passes is written (default: the default shipped weights; "
-                             "another file of hdes.deploy.predictor.SHIPPED_WEIGHTS ships it beside them)")
+                        help="where a candidate that passes is written, and what it is judged against where "
+                             "that file exists (default: the default shipped weights; another file of "
+                             "hdes.deploy.predictor.SHIPPED_WEIGHTS ships it beside them)")
     args = parser.parse_args()
     save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
     print(f"wrote {LATEST}")
@@ -189,7 +196,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"
         save_weights(candidate, chosen)  # fp16, scored as it would ship
-        reasons = judge(candidate, (Path(config.data), config.val_split))
+        committed = judged_against(args.ship_to)
+        print(f"judged against {committed}")
+        reasons = judge(candidate, committed, (Path(config.data), config.val_split))
     if reasons:
         print("the committed weights stay: " + "; ".join(reasons))
     else:

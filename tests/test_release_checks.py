@@ -113,6 +113,18 @@ def test_scores_are_kept_under_the_weights_not_the_file_bytes(tmp_path):
     assert publish_weights.weights_digest(a) != publish_weights.weights_digest(other)
 
 
+def test_a_candidate_is_judged_against_the_file_it_would_replace(tmp_path):
+    import torch
+
+    from hdes.deploy.predictor import default_model_path
+
+    publish_weights = load_script("scripts/publish_weights.py")
+    opt_in = tmp_path / "hdesnet_cad60_240x320.safetensors"
+    assert publish_weights.judged_against(opt_in) == default_model_path()  # a new file: against the default
+    _weights(opt_in, w=torch.tensor([1.0]))
+    assert publish_weights.judged_against(opt_in) == opt_in
+
+
 def test_the_kept_steps_are_taken_in_the_order_of_their_step(tmp_path):
     choose_step = load_script("scripts/choose_step.py")
     steps = tmp_path / "steps"
