@@ -24,9 +24,10 @@ from hdes.engine.evaluate import format_table, run_evaluation
 from hdes.engine.trainer import train
 
 PAPER_TABLE6 = {"rmse": 0.1526, "delta1": 0.9872, "people_iou": 0.9682}
-#: what the fine-tune takes from the shipped weights' training: the architecture, the camera and the loss
-SHIPPED_FIELDS = ("model", "model_options", "canonical_focal_ratio", "depth_loss", "silog_lambda", "person_depth_weight",
-                  "person_distance_weight", "seg_at_label_size", "person_iou_weight")
+#: what the fine-tune takes from the shipped weights' training: the architecture, the input size, the camera
+#: and the loss
+SHIPPED_FIELDS = ("model", "model_options", "resize", "canonical_focal_ratio", "depth_loss", "silog_lambda",
+                  "person_depth_weight", "person_distance_weight", "seg_at_label_size", "person_iou_weight")
 
 
 def main() -> None:
@@ -42,7 +43,7 @@ def main() -> None:
              workers=2, split_by="frame")
     run = args.work / "finetune"
     shipped = TrainConfig.from_dict(load_checkpoint(args.weights)["config"])
-    config = TrainConfig(data=str(data), out=str(run), init=str(args.weights), resize=(120, 160),
+    config = TrainConfig(data=str(data), out=str(run), init=str(args.weights),
                          recipe=resolve_recipe("finetune", epochs=max(1, args.steps * 16 // int(args.frames * 0.9)),
                                                batch_size=16, lr=5e-4, schedule="cosine"),
                          ckpt_every_steps=50, **{name: getattr(shipped, name) for name in SHIPPED_FIELDS})
