@@ -107,18 +107,23 @@
 # sets plus 2000 robot-camera scenes with WHO-calibrated people (v24-robot-scenes-who, seed 324):
 # 26 500 frames, seed 0; stage 33 the same with --seed 1. Neither they nor their weight average
 # shipped (sitting 30); reproduced by this script at 34e506a.
-# Stage 34 (this script, defined in sitting 31 before it trained) is stage 26's recipe and sets at
-# twice the input size, 240x320 (--resize 240x320; the frame caches stay 240x320, so zoom-in crops
-# are enlarged), continuing the shipped stage 26 (its fp32, committed in 2588fa2), 1 epoch, seed 0.
-# Stage 35 is the same with SEED=1 RUN=runs/v35-hdesnet. The recipe is judged by the weight average
-# of both against the shipped weights:
-#   python scripts/average_weights.py runs/v34-hdesnet/last.pt runs/v35-hdesnet/last.pt
+# Stage 34 (defined in sitting 31 before it trained) is stage 26's recipe and sets at twice the
+# input size, 240x320 (--resize 240x320; the frame caches stay 240x320, so zoom-in crops are
+# enlarged), continuing the shipped stage 26 (its fp32, committed in 2588fa2), 1 epoch, seed 0;
+# stage 35 the same with --seed 1. Their weight average shipped in sitting 33 as the opt-in
+# hdesnet-240x320; reproduced by this script at 844ae5b (stage 35 with SEED=1 RUN=runs/v35-hdesnet).
+# Stage 36 (this script, defined in sitting 33 before it trained) is stage 34 on stage 24's sets:
+# stage 23's and 8000 scenes with WHO-calibrated people that stages 26, 34 and 35 never saw
+# (v24-*-scenes-who, 32 500 frames), from stage 26, 1 epoch, seed 0. Stage 37 is the same with
+# SEED=1 RUN=runs/v37-hdesnet. The recipe is judged by the weight average of both against the
+# shipped 240x320 weights:
+#   python scripts/average_weights.py runs/v36-hdesnet/last.pt runs/v37-hdesnet/last.pt
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage34
-RUN=${RUN:-$RUNS/v34-hdesnet}
+STAGE=stage36
+RUN=${RUN:-$RUNS/v36-hdesnet}
 # where the stage starts: stage 26's fp32 weights, committed in 2588fa2 (checkpoints/ holds the latest stage's)
 INIT=${INIT:-$RUNS/stage26_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
