@@ -3,9 +3,9 @@
 #   bash scripts/check_stage.sh runs/v4-hdesnet stage4 [last|best|WEIGHTS]
 #   (WEIGHTS: a weights file, e.g. the step scripts/choose_step.py chose from RUN/steps/, or an average)
 #   SHIPPED=src/hdes/weights/hdesnet_cad60_240x320.safetensors bash scripts/check_stage.sh ...
-#   ships a candidate that passes as other weights beside the default, judged against the default all
-#   the same; name the file in SHIPPED_WEIGHTS (src/hdes/deploy/predictor.py) first, so that the
-#   release tests run it too.
+#   ships a candidate that passes as other weights beside the default, judged against the committed
+#   file it would replace (against the default while there is none); name the file in SHIPPED_WEIGHTS
+#   (src/hdes/deploy/predictor.py) first, so that the release tests run it too.
 # 1. publish_weights.py: the latest fp32 weights always; the shipped fp16 weights only if the
 #    candidate passes the selection rule on the three 1600-scene selection sets (see its docstring).
 # 2. If it was published: its fusion calibration is measured and stored in it (the calibration
@@ -28,8 +28,10 @@ RUN=${1:?usage: check_stage.sh RUN STAGE [last|best|WEIGHTS]}
 STAGE=${2:?usage: check_stage.sh RUN STAGE [last|best|WEIGHTS]}
 CANDIDATE=${3:-last}
 PYTHON=${PYTHON:-.venv/bin/python}
-DEFAULT=src/hdes/weights/hdesnet_cad60.safetensors   # what every candidate is judged against
+DEFAULT=src/hdes/weights/hdesnet_cad60.safetensors
 SHIPPED=${SHIPPED:-$DEFAULT}                          # where a candidate that passes goes
+# what it is judged against: the committed file it would replace, else the default
+if git cat-file -e HEAD:$SHIPPED 2> /dev/null; then COMMITTED=$SHIPPED; else COMMITTED=$DEFAULT; fi
 case $CANDIDATE in best|last) WEIGHTS=$RUN/$CANDIDATE.pt ;; *) WEIGHTS=$CANDIDATE ;; esac
 
 $PYTHON scripts/publish_weights.py "$RUN" --candidate "$CANDIDATE" --ship-to $SHIPPED
@@ -38,7 +40,7 @@ if [ -n "$(git status --porcelain -- $SHIPPED)" ]; then   # written (a new file,
   $PYTHON benchmarks/tracking_fusion.py --calibrate --model $SHIPPED --clips 60 --clips-dir runs/tracking_clips --body-heights who \
     --json docs/tracking_calibration_$STAGE.json
   DEV="--clips 6 --frames 60 --scenario approach --first-seed 9300 --no-demo --clips-dir runs/dev_clips --body-heights who"
-  git show HEAD:$DEFAULT > runs/committed_weights.safetensors
+  git show HEAD:$COMMITTED > runs/committed_weights.safetensors
   $PYTHON benchmarks/tracking_fusion.py $DEV --model runs/committed_weights.safetensors --json runs/tracking_dev_committed.json
   $PYTHON benchmarks/tracking_fusion.py $DEV --model $SHIPPED --json docs/tracking_dev_$STAGE.json
   $PYTHON benchmarks/person_statistic.py --models $SHIPPED --data runs/dev_clips/approach-930[0-5]-60-who --json docs/person_statistic_$STAGE.json
