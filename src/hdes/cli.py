@@ -353,12 +353,18 @@ def _add_flip_average_argument(parser: argparse.ArgumentParser) -> None:
                              "network's time for better distances and masks (docs/BENCHMARKS.md, flip averaging)")
 
 
+def _model_help(files: str) -> str:
+    """--model's help: the model files it takes, then the shipped weights' names."""
+    from .deploy.predictor import DEFAULT_WEIGHTS, SHIPPED_WEIGHTS
+
+    return f"{files}, or shipped weights: {', '.join(SHIPPED_WEIGHTS)} (default: {DEFAULT_WEIGHTS})"
+
+
 def _add_predictor_arguments(parser: argparse.ArgumentParser) -> None:
     """The model, runtime and camera flags that `hdes run` and `hdes serve` share."""
     from .cameras import CAMERAS, DEFAULT_CAMERA
 
-    parser.add_argument("--model", help="checkpoint, .safetensors, .onnx, .xml or .engine, or the name of shipped "
-                                        "weights (default: hdesnet-120x160)")
+    parser.add_argument("--model", help=_model_help("checkpoint, .safetensors, .onnx, .xml or .engine"))
     parser.add_argument("--backend", choices=["torch", "onnxruntime", "openvino", "tensorrt"],
                         help="default: from the model file's extension")
     parser.add_argument("--device", default="cpu", help="default: %(default)s")
@@ -433,7 +439,7 @@ def _add_run_commands(commands) -> None:
                                         "person's distance against the clip's exact ground truth.")
     d.add_argument("--out", type=Path, default=Path("demo_out"), help="default: %(default)s")
     d.add_argument("--frames", type=int, default=60, help="clip length at 10 frames/s (default: %(default)s)")
-    d.add_argument("--model", help="another model file, or shipped weights (default: hdesnet-120x160)")
+    d.add_argument("--model", help=_model_help("another model file"))
     d.add_argument("--backend", choices=["torch", "onnxruntime", "openvino"], help="default: torch")
     d.set_defaults(handler=_demo)
 
