@@ -1,10 +1,11 @@
 """Publish a training run's weights into the repository, as every sitting must before it ends.
 
-    python scripts/publish_weights.py runs/v11-hdesnet [--candidate best|last|WEIGHTS]
+    python scripts/publish_weights.py runs/v11-hdesnet [--candidate best|last|WEIGHTS] [--latest-only]
 
 - checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always (overwritten in
   place), with the run's progress: a fresh machine continues the run with `hdes train --resume` from
-  it, or starts the next stage with `--init`.
+  it, or starts the next stage with `--init`. --latest-only writes these alone, for a run that is
+  still training when a sitting ends.
 - src/hdes/weights/hdesnet_cad60.safetensors (the default shipped fp16 weights; --ship-to another
   shipped file): RUN/best.pt (or RUN/last.pt with --candidate last, or a weights file such as the
   step scripts/choose_step.py chose), only if it passes the selection rule against the committed
@@ -43,7 +44,7 @@ import torch
 from hdes.data.format import read_index
 from hdes.data.synth.generator import SynthConfig, generate
 from hdes.deploy.predictor import default_model_path
-from hdes.engine.checkpoint import load_checkpoint, save_weights
+from hdes.engine.checkpoint import CheckpointError, load_checkpoint, save_weights
 from hdes.engine.config import TrainConfig
 from hdes.engine.evaluate import run_evaluation
 from hdes.metrics import paired_median_difference
@@ -187,11 +188,18 @@ def main() -> None:
                         help="where a candidate that passes is written, and what it is judged against where "
                              "that file exists (default: the default shipped weights; another file of "
                              "hdes.deploy.predictor.SHIPPED_WEIGHTS ships it beside them)")
+    parser.add_argument("--latest-only", action="store_true",
+                        help=f"write {LATEST} alone; judge nothing (a run still training)")
     args = parser.parse_args()
-    save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
-    print(f"wrote {LATEST}")
-    chosen = load_checkpoint(args.run / f"{args.candidate}.pt" if args.candidate in ("best", "last")
-                             else Path(args.candidate))
+    try:
+        save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
+        print(f"wrote {LATEST}")
+        if args.latest_only:
+            return
+        chosen = load_checkpoint(args.run / f"{args.candidate}.pt" if args.candidate in ("best", "last")
+                                 else Path(args.candidate))
+    except CheckpointError as error:
+        raise SystemExit(f"publish_weights: {error}") from None
     config = TrainConfig.from_dict(chosen["config"])
     with tempfile.TemporaryDirectory() as tmp:
         candidate = Path(tmp) / "candidate.safetensors"
