@@ -22,20 +22,11 @@ import numpy as np
 
 from hdes.data.format import frame_paths, read_index, read_rgb
 from hdes.data.synth.generator import SynthConfig, generate
-from hdes.deploy.backends import model_info, open_backend, read_onnx_info
+from hdes.deploy.backends import open_backend, read_onnx_info
 from hdes.deploy.benchmark import cpu_name, time_interleaved
-from hdes.deploy.export import FP32_STEM_CONVS, calibration_frames, export, export_openvino, quantize_int8
+from hdes.deploy.export import FP32_STEM_CONVS, calibration_frames, export_checkpoint, export_openvino, quantize_int8
 from hdes.deploy.predictor import SHIPPED_WEIGHTS, Predictor, shipped_weights_path
-from hdes.engine.checkpoint import model_from_checkpoint
-
-
-def agreement(reference, results) -> tuple[float, float]:
-    """(share of pixels whose depths agree within 1.25x, share of pixels with the same person label)."""
-    ratio = np.concatenate([np.maximum(a.depth_m / np.maximum(b.depth_m, 1e-6),
-                                       b.depth_m / np.maximum(a.depth_m, 1e-6)).ravel()
-                            for a, b in zip(reference, results)])
-    masks = np.mean([np.mean(a.person_mask == b.person_mask) for a, b in zip(reference, results)])
-    return float(np.mean(ratio < 1.25)), float(masks)
+from hdes.metrics import prediction_agreement
 
 
 def main() -> None:
@@ -52,17 +43,15 @@ def main() -> None:
         generate(SynthConfig(frames=24, seed=args.seed, sequence_length=6), root / "data", progress=False)
         frames = [read_rgb(frame_paths(root / "data", r.frame)["rgb"]) for r in read_index(root / "data")]
         for name, weights in named:
-            model, checkpoint = model_from_checkpoint(Path(weights))
-            info = model_info(model, "hdesnet", checkpoint["config"]["model_options"],
-                              tuple(checkpoint["config"]["resize"]))
-            onnx = export(model, info, "onnx", root / f"{name}.onnx")
+            onnx = export_checkpoint(Path(weights), "onnx", root / f"{name}.onnx")
+            info = read_onnx_info(onnx)
             reference = Predictor(Path(weights)).predict(frames)
             for stem in (0, FP32_STEM_CONVS):
                 int8 = quantize_int8(onnx, root / f"{name}-stem{stem}.onnx",
-                                     calibration_frames(root / "data", read_onnx_info(onnx), 64), fp32_stem_convs=stem)
+                                     calibration_frames(root / "data", info, 64), fp32_stem_convs=stem)
                 for backend, path in (("onnxruntime", int8),
                                       ("openvino", export_openvino(int8, root / f"{name}-stem{stem}.xml", "int8"))):
-                    depth, mask = agreement(reference, Predictor(path, backend=backend).predict(frames))
+                    depth, mask = prediction_agreement(reference, Predictor(path, backend=backend).predict(frames))
                     x = np.random.default_rng(0).random((1, 3, *info.input_hw), dtype=np.float32)
                     cases.append({"name": name, "stem": stem, "backend": backend, "depth": depth, "mask": mask,
                                   "runner": open_backend(path, backend, "cpu", 2), "x": x})

@@ -4,17 +4,17 @@ median time of each pipeline stage.
     python benchmarks/run_speed.py [--frames 100] [--repeats 3] [--backends openvino] [--threads 2] [--flip-average]
                                    [--weights hdesnet-120x160,hdesnet-240x320] [--json docs/run_speed.json]
 
-Cases: 240x320 frames with JSON lines only, 480x640 frames with JSON lines only, and 240x320
-frames with the annotated video and JSON lines. The clip is synthetic (cad60, approach scenario)
-written as MP4; the 480x640 clip is the same frames upscaled. The shipped weights (--weights: their
-names, the default's by default) are exported per backend and run at their own input size (the
-Predictor resizes); several weights run interleaved in each round, so their rates compare. "Network only" is the rate of the
-backend's forward pass on a preprocessed frame (runs / their total time, like the end-to-end rate:
-on a loaded machine a median would hide the slow runs that the end-to-end rate pays for), measured
-before and after each case (their mean), so that both rates see the same machine load. Each case
-also records the median and the mean time of every stage (`hdes run --profile`). With --repeats
-the cases run that many rounds, interleaved, and "cases" gives each case's median over the rounds
-(a shared VM's speed drifts by 10-20 % within minutes; the kept share drifts less).
+Cases: 240x320 frames with JSON lines only, 480x640 frames with JSON lines only, and 240x320 frames
+with the annotated video and JSON lines. The clip is synthetic (cad60, approach scenario) written as
+MP4; the 480x640 clip is the same frames upscaled. The shipped weights (--weights: their names, the
+default's by default) are exported per backend and run at their own input size (the Predictor
+resizes); several weights run interleaved in each round, so their rates compare. "Network only" is
+the rate of the backend's forward pass on a preprocessed frame (runs / their total time, like the
+end-to-end rate: on a loaded machine a median would hide the slow runs that the end-to-end rate pays
+for), measured before and after each case (their mean), so that both rates see the same machine
+load. Each case also records the median and the mean time of every stage (`hdes run --profile`).
+With --repeats the cases run that many rounds, interleaved, and "cases" gives each case's median
+over the rounds (a shared VM's speed drifts by 10-20 % within minutes; the kept share drifts less).
 """
 
 from __future__ import annotations
@@ -34,7 +34,6 @@ from hdes.deploy.benchmark import BACKEND_SPECS, cpu_name
 from hdes.deploy.export import export_checkpoint
 from hdes.deploy.predictor import DEFAULT_WEIGHTS, SHIPPED_WEIGHTS, Predictor, shipped_weights_path
 from hdes.deploy.processing import preprocess
-from hdes.engine.checkpoint import load_checkpoint
 from hdes.perception.demo import write_clip_video
 from hdes.perception.pipeline import RunConfig, run
 
@@ -112,11 +111,10 @@ def predictor_for(name: str, spec: str, args: argparse.Namespace, tmp: Path) -> 
     """The shipped weights `name` on backend `spec`, exported at their own input size where it needs an export."""
     backend, precision = BACKEND_SPECS[spec]
     path = shipped_weights_path(name)
-    if backend != "torch":
-        config = load_checkpoint(path)["config"]
+    if backend != "torch":  # exported at the weights' training size
         path = export_checkpoint(path, "onnx" if backend == "onnxruntime" else "openvino",
                                  tmp / f"{name}-{spec}.{'onnx' if backend == 'onnxruntime' else 'xml'}",
-                                 precision=precision, input_hw=tuple(config["resize"]), calib=tmp / "cad60")
+                                 precision=precision, calib=tmp / "cad60")
     return Predictor(path, backend=backend, threads=args.threads, flip_average=args.flip_average)
 
 

@@ -8,6 +8,7 @@ from hdes.cli import main
 from hdes.deploy.backends import BackendUnavailable, model_info, open_backend
 from hdes.deploy.export import export
 from hdes.deploy.predictor import SHIPPED_WEIGHTS, Predictor, shipped_weights_path
+from hdes.metrics import prediction_agreement
 from hdes.models import build
 
 SIZE = (96, 128)
@@ -226,15 +227,6 @@ def shipped_frames(tmp_path_factory):
     return root, frames
 
 
-def _agreement(reference, results):
-    """(share of pixels whose depths agree within 1.25x, share of pixels with the same person label)."""
-    ratio = np.concatenate([np.maximum(a.depth_m / np.maximum(b.depth_m, 1e-6),
-                                       b.depth_m / np.maximum(a.depth_m, 1e-6)).ravel()
-                            for a, b in zip(reference, results)])
-    masks = np.mean([np.mean(a.person_mask == b.person_mask) for a, b in zip(reference, results)])
-    return float(np.mean(ratio < 1.25)), float(masks)
-
-
 # Thresholds measured on the shipped weights over these 24 frames (docs/BENCHMARKS.md, "Parity"):
 # bf16 keeps an 8-bit mantissa, so depth agreement stays near 1 and masks flip only on their edges;
 # INT8 (QDQ, per-channel 7-bit weights, MinMax calibration on 24 frames) moves more pixels. The
@@ -246,14 +238,12 @@ REDUCED_PRECISION_BOUNDS = {"openvino-bf16": (0.998, 0.995), "onnxruntime-int8":
 
 @pytest.fixture(scope="module", params=list(SHIPPED_WEIGHTS))
 def shipped_onnx(shipped_frames, request):
-    """Each shipped weights file exported once to fp32 ONNX at its training size, for every reduced
-    precision: (its name, the .onnx)."""
-    from hdes.engine.checkpoint import model_from_checkpoint
+    """Each shipped weights file exported once to fp32 ONNX at its training size, as `hdes export` does,
+    for every reduced precision: (its name, the .onnx)."""
+    from hdes.deploy.export import export_checkpoint
 
-    model, checkpoint = model_from_checkpoint(shipped_weights_path(request.param))
-    size = tuple(checkpoint["config"]["resize"])
-    info = model_info(model, "hdesnet", checkpoint["config"]["model_options"], size)
-    return request.param, export(model, info, "onnx", shipped_frames[0] / f"{request.param}.onnx")
+    return request.param, export_checkpoint(shipped_weights_path(request.param), "onnx",
+                                            shipped_frames[0] / f"{request.param}.onnx")
 
 
 @pytest.mark.parametrize("spec", list(REDUCED_PRECISION_BOUNDS))
@@ -270,7 +260,7 @@ def test_reduced_precision_agreement_on_the_shipped_models(shipped_frames, shipp
                              calibration_frames(root / "data", read_onnx_info(onnx), 64))
     path = onnx if backend == "onnxruntime" else export_openvino(onnx, root / f"{name}-{spec}.xml", precision)
     reference = Predictor(name).predict(frames)
-    depth_agreement, mask_agreement = _agreement(reference, Predictor(path, backend=backend).predict(frames))
+    depth_agreement, mask_agreement = prediction_agreement(reference, Predictor(path, backend=backend).predict(frames))
     min_depth, min_mask = REDUCED_PRECISION_BOUNDS[spec]
     assert depth_agreement >= min_depth and mask_agreement >= min_mask, (depth_agreement, mask_agreement)
 

@@ -167,6 +167,17 @@ def paired_median_difference(a: np.ndarray, b: np.ndarray, *, groups=None, resam
     return float(np.median(a) - np.median(b)), float(low), float(high)
 
 
+def prediction_agreement(reference, results) -> tuple[float, float]:
+    """How far reduced-precision predictions keep to the reference ones (`Predictor.predict` results of
+    the same frames): (share of pixels whose depths agree within 1.25x, share of pixels with the same
+    person label)."""
+    ratio = np.concatenate([np.maximum(a.depth_m / np.maximum(b.depth_m, 1e-6),
+                                       b.depth_m / np.maximum(a.depth_m, 1e-6)).ravel()
+                            for a, b in zip(reference, results)])
+    masks = np.mean([np.mean(a.person_mask == b.person_mask) for a, b in zip(reference, results)])
+    return float(np.mean(ratio < 1.25)), float(masks)
+
+
 def _all_reduce(tensor: torch.Tensor) -> torch.Tensor:
     if not (dist.is_available() and dist.is_initialized()):
         return tensor
