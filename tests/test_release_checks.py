@@ -120,15 +120,18 @@ def test_latest_only_writes_the_fp32_weights_with_the_runs_progress_and_judges_n
     save_checkpoint(tmp_path / "run" / "last.pt", {"model": {"w": torch.tensor([1.0, 2.0], dtype=torch.float64)},
                                                   "config": {"model": "hdesnet"}, "epoch": 0, "step_in_epoch": 9,
                                                   "global_step": 9, "best": 0.1, "scheduler": {}})
-    run = subprocess.run([sys.executable, SCRIPT.with_name("publish_weights.py"), "run", "--latest-only"],
-                         cwd=tmp_path, capture_output=True, text=True)
+
+    def publish_latest():
+        return subprocess.run([sys.executable, SCRIPT.with_name("publish_weights.py"), "run", "--latest-only"],
+                              cwd=tmp_path, capture_output=True, text=True)
+
+    run = publish_latest()
     assert run.returncode == 0, run.stderr
     latest = load_checkpoint(tmp_path / "checkpoints" / "hdesnet_latest_fp32.safetensors")
     assert latest["model"]["w"].dtype == torch.float32 and progress_of(latest)["global_step"] == 9
     assert not (tmp_path / "runs").exists()  # no selection set was rendered, nothing was judged
     (tmp_path / "run" / "last.pt").write_bytes(b"truncated")
-    run = subprocess.run([sys.executable, SCRIPT.with_name("publish_weights.py"), "run", "--latest-only"],
-                         cwd=tmp_path, capture_output=True, text=True)
+    run = publish_latest()
     assert run.returncode == 1 and "last.pt" in run.stderr and "Traceback" not in run.stderr
 
 
