@@ -3,7 +3,7 @@
 # that the stage can start; scripts/train_shipped_weights.sh calls it first. Every set is
 # deterministic from its seed, and a rerun renders only the frames that are missing (5-11 frames/s
 # with 2 workers on a 2-core machine with nothing else running).
-#   bash scripts/render_training_data.sh [stageN|all]     (default: all; N: 8, 9, 11-32, 34-37)
+#   bash scripts/render_training_data.sh [stageN|all]     (default: all; N: 8, 9, 11-32, 34-39)
 #   bash scripts/render_training_data.sh --list stageN    the stage's set folders, one a line; renders nothing
 # The table below is the one record of which sets each stage trains on. Sizes: stage 8 about 45 000
 # frames (2.5 hours on a fresh machine), stage 11 27 000, stage 15 24 000, stage 16 42 000, stage 17
@@ -12,7 +12,7 @@
 # sets with the approach scenes of v13 whole and v14's first half, WHO-calibrated: 8000 frames),
 # stages 24 and 25 32 500 (stage 23's sets and 8000 new scenes with WHO-calibrated people), stages 26, 27,
 # 29, 30 and 31 stage 23's 24 500, stage 28 stage 24's 32 500, stage 32 stage 23's and v24-robot-scenes-who: 26 500, stages 34 and 35 stage 23's 24 500,
-# stages 36 and 37 stage 24's 32 500.
+# stages 36 and 37 stage 24's 32 500, stages 38 and 39 stage 23's 24 500.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
@@ -52,14 +52,14 @@ v18-robot-scenes   | 18 19                          | $ROBOT $SCENES --frames 40
 v19-cad60-scenes   | 19 20 21                       | $CAD60 $SCENES --frames 8000 --seed 319
 v20-epfl-scenes    | 20 21                          | $EPFL $SCENES --frames 4000 --seed 320
 v20-robot-scenes   | 20 21                          | $ROBOT $SCENES --frames 4000 --seed 321
-v22-cad60-scenes-who   | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 | $CAD60 $SCENES $WHO --frames 6000 --seed 319
-v22-epfl-scenes-who    | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 | $EPFL $SCENES $WHO --frames 3000 --seed 320
-v22-robot-scenes-who   | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 | $ROBOT $SCENES $WHO --frames 3000 --seed 321
-v22-cad60-near-who     | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 | $CAD60 $NEAR $WHO --frames 3000 --seed 315
-v22-robot-near-who     | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 | $ROBOT $NEAR $WHO --frames 1500 --seed 316
+v22-cad60-scenes-who   | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 38 39 | $CAD60 $SCENES $WHO --frames 6000 --seed 319
+v22-epfl-scenes-who    | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 38 39 | $EPFL $SCENES $WHO --frames 3000 --seed 320
+v22-robot-scenes-who   | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 38 39 | $ROBOT $SCENES $WHO --frames 3000 --seed 321
+v22-cad60-near-who     | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 38 39 | $CAD60 $NEAR $WHO --frames 3000 --seed 315
+v22-robot-near-who     | 22 23 24 25 26 27 28 29 30 31 32 34 35 36 37 38 39 | $ROBOT $NEAR $WHO --frames 1500 --seed 316
 v22-cad60-approach-who | 22                               | $CAD60 --scenario approach $WHO --frames 1500 --seed 313
-v13-cad60-approach-who | 23 24 25 26 27 28 29 30 31 32 34 35 36 37 | $CAD60 --scenario approach $WHO --frames 4000 --seed 313
-v14-cad60-approach-who | 23 24 25 26 27 28 29 30 31 32 34 35 36 37 | $CAD60 --scenario approach $WHO --frames 4000 --seed 314
+v13-cad60-approach-who | 23 24 25 26 27 28 29 30 31 32 34 35 36 37 38 39 | $CAD60 --scenario approach $WHO --frames 4000 --seed 313
+v14-cad60-approach-who | 23 24 25 26 27 28 29 30 31 32 34 35 36 37 38 39 | $CAD60 --scenario approach $WHO --frames 4000 --seed 314
 v24-cad60-scenes-who   | 24 25 28 36 37                   | $CAD60 $SCENES $WHO --frames 4000 --seed 322
 v24-epfl-scenes-who    | 24 25 28 36 37                   | $EPFL $SCENES $WHO --frames 2000 --seed 323
 v24-robot-scenes-who   | 24 25 28 32 36 37                | $ROBOT $SCENES $WHO --frames 2000 --seed 324

@@ -112,18 +112,23 @@
 # enlarged), continuing the shipped stage 26 (its fp32, committed in 2588fa2), 1 epoch, seed 0;
 # stage 35 the same with --seed 1. Their weight average shipped in sitting 33 as the opt-in
 # hdesnet-240x320; reproduced by this script at 844ae5b (stage 35 with SEED=1 RUN=runs/v35-hdesnet).
-# Stage 36 (this script, defined in sitting 33 before it trained) is stage 34 on stage 24's sets:
-# stage 23's and 8000 scenes with WHO-calibrated people that stages 26, 34 and 35 never saw
-# (v24-*-scenes-who, 32 500 frames), from stage 26, 1 epoch, seed 0. Stage 37 is the same with
-# SEED=1 RUN=runs/v37-hdesnet. The recipe is judged by the weight average of both against the
-# shipped 240x320 weights:
-#   python scripts/average_weights.py runs/v36-hdesnet/last.pt runs/v37-hdesnet/last.pt
+# Stage 36 (defined in sitting 33 before it trained) was stage 34 on stage 24's sets: stage 23's and
+# 8000 scenes with WHO-calibrated people (v24-*-scenes-who, 32 500 frames), from stage 26, 1 epoch,
+# seed 0; stage 37 the same with --seed 1. Their weight average tied with the shipped 240x320 weights
+# (sitting 34); reproduced by this script at 3410053 (stage 37 with SEED=1 RUN=runs/v37-hdesnet).
+# Stage 38 (this script, defined in sitting 35 before it trained) is stage 34 (stage 23's sets,
+# 240x320, from stage 26) with two passes over the data instead of one (--epochs 2, the one-cycle
+# schedule stretched over both) and bf16 autocast (--precision bf16, 1.68x fp32's speed here:
+# docs/TRAINING.md, sitting 34, item 9), seed 0. Stage 39 is the same with SEED=1 RUN=runs/v39-hdesnet.
+# The recipe is judged by the weight average of both against the shipped 240x320 weights:
+#   python scripts/average_weights.py runs/v38-hdesnet/last.pt runs/v39-hdesnet/last.pt \
+#     --against src/hdes/weights/hdesnet_cad60_240x320.safetensors
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HDES=${HDES:-.venv/bin/hdes}
 RUNS=${RUNS:-runs}
-STAGE=stage36
-RUN=${RUN:-$RUNS/v36-hdesnet}
+STAGE=stage38
+RUN=${RUN:-$RUNS/v38-hdesnet}
 # where the stage starts: stage 26's fp32 weights, committed in 2588fa2 (checkpoints/ holds the latest stage's)
 INIT=${INIT:-$RUNS/stage26_fp32.safetensors}
 if [ ! -f "$INIT" ]; then
@@ -146,7 +151,7 @@ elif [ "$LATEST_RUN" = "$RUN" ]; then
   $HDES train --resume $LATEST
 else
   $HDES train --model hdesnet --model-option refine=true --data $VALIDATION --mix-data $MIX \
-    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-1} --batch-size 16 --lr ${LR:-2e-4} \
+    --out $RUN --init "$INIT" --recipe finetune --epochs ${EPOCHS:-2} --precision bf16 --batch-size 16 --lr ${LR:-2e-4} \
     --resize 240x320 --frame-cache --frame-cache-size 240x320 --canonical-focal-ratio 0.809375 --depth-loss silog --person-depth-weight 2 --person-distance-weight 3 \
     --seg-at-label-size --person-iou-weight 1 \
     --photo-negatives 0.05 --photo-backgrounds 0.2 --photo-textures 0.6 --zoom-out 0.5 --zoom-out-min-scale 0.3 --zoom-in 0.3 --zoom-in-min-ratio 0.5 \
