@@ -1,11 +1,13 @@
 """Publish a training run's weights into the repository, as every sitting must before it ends.
 
-    python scripts/publish_weights.py runs/v11-hdesnet [--candidate best|last|WEIGHTS] [--latest-only]
+    python scripts/publish_weights.py runs/v11-hdesnet [--candidate best|last|WEIGHTS] [--latest-only | --report-only]
 
-- checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always (overwritten in
+- checkpoints/hdesnet_latest_fp32.safetensors: RUN/last.pt as fp32 weights, always but with --report-only (overwritten in
   place), with the run's progress: a fresh machine continues the run with `hdes train --resume` from
   it, or starts the next stage with `--init`. --latest-only writes these alone, for a run that is
   still training when a sitting ends.
+- --report-only judges the candidate as below and prints the verdict, writing nothing: a seed that is
+  reported alone, where the candidate is the average of several (scripts/average_weights.py).
 - src/hdes/weights/hdesnet_cad60.safetensors (the default shipped fp16 weights; --ship-to another
   shipped file): RUN/best.pt (or RUN/last.pt with --candidate last, or a weights file such as the
   step scripts/choose_step.py chose), only if it passes the selection rule against the committed
@@ -190,10 +192,16 @@ def main() -> None:
                              "hdes.deploy.predictor.SHIPPED_WEIGHTS ships it beside them)")
     parser.add_argument("--latest-only", action="store_true",
                         help=f"write {LATEST} alone; judge nothing (a run still training)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="judge the candidate and print the verdict, writing nothing (e.g. one seed of a "
+                             "recipe whose candidate is the average of several)")
     args = parser.parse_args()
+    if args.latest_only and args.report_only:
+        parser.error("give --latest-only or --report-only, not both")
     try:
-        save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
-        print(f"wrote {LATEST}")
+        if not args.report_only:
+            save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
+            print(f"wrote {LATEST}")
         if args.latest_only:
             return
         chosen = load_checkpoint(args.run / f"{args.candidate}.pt" if args.candidate in ("best", "last")
@@ -209,6 +217,8 @@ def main() -> None:
         reasons = judge(candidate, committed, (Path(config.data), config.val_split))
     if reasons:
         print("the committed weights stay: " + "; ".join(reasons))
+    elif args.report_only:
+        print("it passes the selection rule (--report-only: nothing written)")
     else:
         save_weights(args.ship_to, chosen)
         print(f"wrote {args.ship_to} (step {chosen.get('global_step')})")

@@ -135,6 +135,26 @@ def test_latest_only_writes_the_fp32_weights_with_the_runs_progress_and_judges_n
     assert run.returncode == 1 and "last.pt" in run.stderr and "Traceback" not in run.stderr
 
 
+@pytest.mark.parametrize("reasons", [[], ["its person distance error is worse"]])
+def test_report_only_judges_and_writes_nothing(tmp_path, monkeypatch, capsys, reasons):
+    import torch
+
+    from hdes.engine.checkpoint import save_checkpoint
+    from hdes.engine.config import TrainConfig
+    publish_weights = load_script("scripts/publish_weights.py")
+    save_checkpoint(tmp_path / "run" / "last.pt", {"model": {"w": torch.tensor([1.0, 2.0])},
+                                                  "config": TrainConfig(data="data").to_dict(), "global_step": 9})
+    judged = []
+    monkeypatch.setattr(publish_weights, "judge", lambda *args: judged.append(args) or reasons)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["publish_weights.py", "run", "--candidate", "last", "--report-only",
+                                      "--ship-to", "shipped.safetensors"])
+    publish_weights.main()
+    assert len(judged) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no latest weights, nothing shipped
+    assert ("nothing written" in capsys.readouterr().out) == (not reasons)
+
+
 def test_a_candidate_is_judged_against_the_file_it_would_replace(tmp_path):
     import torch
 
