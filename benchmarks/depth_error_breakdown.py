@@ -31,7 +31,7 @@ import numpy as np
 from scipy.ndimage import binary_dilation
 from tqdm import tqdm
 
-from hdes.data.format import MAX_DEPTH_M, DatasetError, frame_paths, read_depth_m, read_index, read_mask, read_rgb, read_split, write_text
+from hdes.data.format import IGNORE_LABEL, MAX_DEPTH_M, DatasetError, frame_paths, read_depth_m, read_index, read_mask, read_rgb, read_split, write_text
 from hdes.deploy.predictor import Predictor, default_model_path
 
 EDGE_JUMP = 0.05  # neighbouring true depths differing by more than this fraction make a depth edge
@@ -68,7 +68,8 @@ def measure(predictor: Predictor, data: Path, split: str | None, frames: int) ->
         valid = true_m > 0
         if not valid.any():
             continue
-        error2 = (pred_m - true_m) ** 2
+        difference = pred_m - true_m
+        error2 = difference ** 2
         total = error2[valid].sum()
         frame_mse.append(error2[valid].mean())
         scale = np.median(true_m[valid] / np.maximum(pred_m[valid], 1e-3))
@@ -76,12 +77,12 @@ def measure(predictor: Predictor, data: Path, split: str | None, frames: int) ->
         edges = depth_edges(true_m, valid, math.ceil(true_m.shape[1] / prediction.depth_m.shape[1]))
         if (valid & ~edges).any():
             off_edge_mse.append(error2[valid & ~edges].mean())
-        edge_share.append(error2[valid & edges].sum() / total if total else 0.0)
-        person_share.append(error2[valid & (instance > 0) & (instance != 255)].sum() / total if total else 0.0)
+        for shares, where in ((edge_share, edges), (person_share, (instance > 0) & (instance != IGNORE_LABEL))):
+            shares.append(error2[valid & where].sum() / total if total else 0.0)
         which = np.minimum((true_m[valid] / BIN_M).astype(int), bins - 1)
         np.add.at(squared, which, error2[valid])
         np.add.at(pixels, which, 1)
-        np.add.at(signed, which, (pred_m - true_m)[valid])
+        np.add.at(signed, which, difference[valid])
     by_depth = [{"true_depth_m": f"{i * BIN_M:g}-{(i + 1) * BIN_M:g}", "pixel_share": float(pixels[i] / pixels.sum()),
                  "squared_error_share": float(squared[i] / squared.sum()), "rmse_m": float(math.sqrt(squared[i] / pixels[i])),
                  "bias_m": float(signed[i] / pixels[i])} for i in range(bins) if pixels[i]]

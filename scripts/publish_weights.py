@@ -190,14 +190,13 @@ def main() -> None:
                         help="where a candidate that passes is written, and what it is judged against where "
                              "that file exists (default: the default shipped weights; another file of "
                              "hdes.deploy.predictor.SHIPPED_WEIGHTS ships it beside them)")
-    parser.add_argument("--latest-only", action="store_true",
-                        help=f"write {LATEST} alone; judge nothing (a run still training)")
-    parser.add_argument("--report-only", action="store_true",
-                        help="judge the candidate and print the verdict, writing nothing (e.g. one seed of a "
-                             "recipe whose candidate is the average of several)")
+    only = parser.add_mutually_exclusive_group()
+    only.add_argument("--latest-only", action="store_true",
+                      help=f"write {LATEST} alone; judge nothing (a run still training)")
+    only.add_argument("--report-only", action="store_true",
+                      help="judge the candidate and print the verdict, writing nothing (e.g. one seed of a "
+                           "recipe whose candidate is the average of several)")
     args = parser.parse_args()
-    if args.latest_only and args.report_only:
-        parser.error("give --latest-only or --report-only, not both")
     try:
         if not args.report_only:
             save_weights(LATEST, load_checkpoint(args.run / "last.pt"), dtype=torch.float32)
